@@ -1,0 +1,65 @@
+"""Shared centre-of-mass (COM) trajectory code for ``squatsim`` (writer) and ``irl`` (reader).
+
+Pure numpy/scipy: no torch, no mujoco. One implementation of
+
+* the validated trajectory type (:class:`ComTrajectory`, :class:`TrajectoryError`),
+* the thesis section 5.5 post-processing (:func:`resample_x_of_y`),
+* the area metric and the similarity of equation 15 (:func:`area`, :func:`similarity`),
+* the COM CSV format (:func:`read_csv`, :func:`write_csv`),
+* the versioned on-disk template dataset of Algorithm 4 (:func:`write_unit`, :func:`load_dataset`).
+"""
+
+from comtraj.csvio import read_csv, write_csv
+from comtraj.dataset import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    DatasetError,
+    Episode,
+    TemplateDataset,
+    TemplateUnit,
+    load_dataset,
+    unit_dir,
+    unit_exists,
+    write_manifest,
+    write_unit,
+)
+from comtraj.metrics import area, pairwise_similarity, similarity
+from comtraj.preprocess import (
+    DEFAULT_N_POINTS,
+    mean_trajectory,
+    monotone_subsequence,
+    normalise,
+    resample_many,
+    resample_x_of_y,
+    select_top_k,
+)
+from comtraj.trajectory import ComTrajectory, TrajectoryError, validate_arrays
+
+__all__ = [
+    "DEFAULT_N_POINTS",
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "ComTrajectory",
+    "DatasetError",
+    "Episode",
+    "TemplateDataset",
+    "TemplateUnit",
+    "TrajectoryError",
+    "area",
+    "load_dataset",
+    "mean_trajectory",
+    "monotone_subsequence",
+    "normalise",
+    "pairwise_similarity",
+    "read_csv",
+    "resample_many",
+    "resample_x_of_y",
+    "select_top_k",
+    "similarity",
+    "unit_dir",
+    "unit_exists",
+    "validate_arrays",
+    "write_csv",
+    "write_manifest",
+    "write_unit",
+]

@@ -1,0 +1,163 @@
+"""``squatsim/SquatToStand-v0``: stand up from a squat under a backward push (thesis 5.1-5.2)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from squatsim.batch import SquatBatch, StartConfig
+from squatsim.body import REFERENCE_BODY, BodyModel
+from squatsim.task import RUNNING, TaskConfig
+
+
+class SquatToStandEnv(gym.Env):
+    """A planar 3-segment body pinned at the MTP joint rises from a squat while a backward force
+    proportional to its upward COM velocity pushes it (``F = -gain * m * dy_com/dt``, eq. 12).
+
+    The reward is thesis eq. 14 with the ecological cost of eq. 13,
+    ``EC = omega * |u| - (1 - omega) * COM_x``: omega trades effort against forward lean (safety).
+
+    ## Observation (float32, shape (6,))
+    | idx | quantity                       | unit  |
+    |-----|--------------------------------|-------|
+    | 0   | MTP angle (shank tilt forward) | rad   |
+    | 1   | knee flexion                   | rad   |
+    | 2   | hip flexion                    | rad   |
+    | 3-5 | angular velocities of 0-2      | rad/s |
+
+    ## Action (float32, shape (3,), in [-1, 1])
+    Joint torques of MTP, knee, hip, normalised by the body's torque limits (N m) and clipped.
+
+    ## Reward (every term is in ``info``)
+    | case      | reward                                  | info key          |
+    |-----------|-----------------------------------------|-------------------|
+    | running   | ``h_hat``                               | reward_height     |
+    |           | ``- omega * |a|_2 / sqrt(3)``           | reward_effort     |
+    |           | ``+ (1 - omega) * COM_x / com_x_scale`` | reward_safety     |
+    | success   | ``success_reward`` (1000)               | reward_terminal   |
+    | failure   | ``fail_base - fail_height * |h_hat|``   | reward_terminal   |
+
+    ``h_hat = h / h_stand - 1`` with h the COM height and ``h_stand`` that of the standing pose.
+    Success: COM height >= 99 % of ``h_stand`` and COM speed <= 0.1 m/s. Failure: a joint outside
+    its range, the head below 50 % of stature, a non-finite state, or ``time_limit`` reached. The
+    time limit is a failure with the fail reward (thesis), so it *terminates*; nothing truncates.
+
+    ## Arguments
+    | argument            | default          | meaning                                        |
+    |---------------------|------------------|------------------------------------------------|
+    | omega               | 0.5              | effort-safety weight in [0, 1]                 |
+    | perturbation_gain   | 30.0             | gain of the push (1/s); 0 turns it off          |
+    | body                | reference body   | :class:`squatsim.body.BodyModel`               |
+    | frame_skip          | 10               | physics steps (2 ms) per control step          |
+    | time_limit          | 8.0              | seconds before the episode fails               |
+    | reset_noise_scale   | 0.01             | uniform noise on start angles and velocities   |
+    | start_depth         | 1.0              | fraction of the full squat (curricula)         |
+    | start_knee, start_hip | 115, 110 deg   | full-squat flexion (rad)                       |
+    | success_reward, fail_base, fail_height, fail_abs_height, com_x_scale | see TaskConfig |
+    | joint_damping       | 0.0              | passive joint damping (N m s/rad)              |
+    | render_mode         | None             | ``"rgb_array"`` for side-view frames            |
+    | width, height       | 480, 480         | frame size in pixels                           |
+
+    ## Info (every step)
+    ``com`` (x forward, y up; m, relative to the MTP joint), ``com_velocity`` (m/s), ``torque``
+    (N m), ``perturbation_force`` (N), ``time`` (s), the reward terms; on the last step also
+    ``success``, ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        omega: float = 0.5,
+        perturbation_gain: float = 30.0,
+        body: BodyModel = REFERENCE_BODY,
+        frame_skip: int = 10,
+        time_limit: float = 8.0,
+        reset_noise_scale: float = 0.01,
+        start_depth: float = 1.0,
+        start_knee: float | None = None,
+        start_hip: float | None = None,
+        success_reward: float = 1000.0,
+        fail_base: float = -100.0,
+        fail_height: float = 400.0,
+        fail_abs_height: bool = True,
+        com_x_scale: float | None = None,
+        joint_damping: float = 0.0,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.task_config = TaskConfig(
+            omega=omega, success_reward=success_reward, fail_base=fail_base,
+            fail_height=fail_height, fail_abs_height=fail_abs_height, com_x_scale=com_x_scale,
+            time_limit=time_limit,
+        )
+        start = StartConfig(depth=start_depth, noise_scale=reset_noise_scale,
+                            **_given(knee=start_knee, hip=start_hip))
+        self.batch = SquatBatch(1, self.task_config, start, body, frame_skip=frame_skip,
+                                perturbation_gain=perturbation_gain, joint_damping=joint_damping)
+        self.omega = float(omega)
+        self.body = body
+        self.render_mode, self.width, self.height = render_mode, width, height
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.batch.sim.dt))}
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self._renderer = None
+        self._done = True
+
+    @property
+    def dt(self) -> float:
+        return self.batch.sim.dt
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.batch.rngs[0] = self.np_random
+        self.batch.reset([0])
+        self._done = False
+        sim = self.batch.sim
+        info = {"com": sim.com[0], "com_velocity": sim.com_velocity[0], "time": 0.0}
+        return self.batch.observation()[0], info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._done:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        reward, code, info = self.batch.step(np.asarray(action)[None])
+        terminated = bool(code[0] != RUNNING)
+        self._done = terminated
+        return (self.batch.observation()[0], float(reward[0]), terminated, False,
+                SquatBatch.infos(info, code, [0])[0])
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        sim = self.batch.sim
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(sim.model, height=self.height, width=self.width)
+        com = sim.com[0]
+        sim.data.mocap_pos[0] = [com[0], -0.15, com[1]]
+        mujoco.mj_kinematics(sim.model, sim.data)
+        self._renderer.update_scene(sim.data, camera="side")
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+
+def _given(**kwargs: Any) -> dict[str, Any]:
+    return {k: float(v) for k, v in kwargs.items() if v is not None}

@@ -1,0 +1,139 @@
+"""Physics of n independent bodies in one MuJoCo model, with the COM-velocity perturbation.
+
+The perturbation of thesis eq. 12, ``F = -gain * m * (vertical COM velocity)``, is a horizontal
+(backward for a rising body) force at the whole-body COM. It depends on the state, so it is
+recomputed every physics substep: ``mj_step1`` computes kinematics and velocities, the force is
+distributed over the bodies in proportion to their mass through ``xfrc_applied`` (which acts at
+each body's COM, so the resultant acts at the whole-body COM with no moment about it), then
+``mj_step2`` integrates. All copies are handled by vectorised numpy between those two calls.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from squatsim.body import REFERENCE_BODY, BodyModel
+from squatsim.model import TIMESTEP, build_model
+
+
+class BatchedSquatSim:
+    """``n`` copies of a body stepped together; state arrays have a leading axis of size n."""
+
+    def __init__(
+        self,
+        n: int = 1,
+        body: BodyModel = REFERENCE_BODY,
+        *,
+        frame_skip: int = 10,
+        perturbation_gain: float = 30.0,
+        timestep: float = TIMESTEP,
+        joint_damping: float = 0.0,
+    ) -> None:
+        if frame_skip < 1:
+            raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
+        self.n, self.body, self.frame_skip = n, body, frame_skip
+        self.perturbation_gain = float(perturbation_gain)
+        self.model = build_model(body, n, timestep=timestep, joint_damping=joint_damping)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.nq = 3
+        self.roots = np.array([b for b in range(1, m.nbody) if m.body_parentid[b] == 0
+                               and m.body_mocapid[b] < 0])
+        # bodies of copy i are roots[i], roots[i]+1, roots[i]+2 (built in order)
+        self.body_ids = self.roots[:, None] + np.arange(3)[None, :]
+        self.mass_fraction = m.body_mass[self.body_ids] / body.mass
+        self.head_site = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE,
+                                   ("" if n == 1 else f"b{i}_") + "head_top") for i in range(n)])
+        self.perturbation = np.zeros(n)
+        self._bind_views()
+        self.forward()
+
+    def _bind_views(self) -> None:
+        """(n, 3) views into MuJoCo's state arrays (rebuilt after unpickling)."""
+        self.qpos = self.data.qpos.reshape(self.n, 3)
+        self.qvel = self.data.qvel.reshape(self.n, 3)
+        self.ctrl = self.data.ctrl.reshape(self.n, 3)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for view in ("qpos", "qvel", "ctrl"):
+            del state[view]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+
+    @property
+    def dt(self) -> float:
+        """Duration of one :meth:`step` (s)."""
+        return self.model.opt.timestep * self.frame_skip
+
+    def forward(self) -> None:
+        """Recompute positions/velocities derived quantities for the current state."""
+        mujoco.mj_step1(self.model, self.data)
+        mujoco.mj_subtreeVel(self.model, self.data)
+
+    def set_state(self, index: np.ndarray | int, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Set joint angles/velocities of some copies; call :meth:`forward` afterwards."""
+        self.qpos[index] = qpos
+        self.qvel[index] = qvel
+
+    def _apply_perturbation(self) -> None:
+        vy = self.data.subtree_linvel[self.roots, 2]
+        force = -self.perturbation_gain * self.body.mass * vy
+        self.perturbation[:] = force
+        self.data.xfrc_applied[self.body_ids, 0] = force[:, None] * self.mass_fraction
+
+    def step(self, action: np.ndarray) -> np.ndarray:
+        """Hold normalised torques ``action`` (n, 3) in [-1, 1] for ``frame_skip`` substeps.
+
+        Returns a boolean array marking copies whose state diverged (non-finite). MuJoCo resets
+        the whole model when any state blows up, so then every copy is marked.
+        """
+        self.ctrl[:] = action
+        m, d = self.model, self.data
+        diverged = ~(np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1))
+        if diverged.any():
+            return diverged
+        before = self._bad_state_warnings()
+        for _ in range(self.frame_skip):
+            self._apply_perturbation()
+            mujoco.mj_step2(m, d)
+            mujoco.mj_step1(m, d)
+            mujoco.mj_subtreeVel(m, d)
+        if self._bad_state_warnings() != before:
+            diverged[:] = True
+        return diverged
+
+    def _bad_state_warnings(self) -> int:
+        w, kind = self.data.warning, mujoco.mjtWarning
+        bad = (kind.mjWARN_BADQPOS, kind.mjWARN_BADQVEL, kind.mjWARN_BADQACC)
+        return sum(w[k].number for k in bad)
+
+    # -- read-outs for the current state (valid after forward/step) --------------------------
+    @property
+    def com(self) -> np.ndarray:
+        """Whole-body COM (x forward, height) of each copy relative to its MTP joint, (n, 2)."""
+        c = self.data.subtree_com[self.roots]
+        return np.stack([c[:, 0], c[:, 2]], axis=1)
+
+    @property
+    def com_velocity(self) -> np.ndarray:
+        """Whole-body COM velocity (x, height rate), (n, 2)."""
+        v = self.data.subtree_linvel[self.roots]
+        return np.stack([v[:, 0], v[:, 2]], axis=1)
+
+    @property
+    def head_height(self) -> np.ndarray:
+        return self.data.site_xpos[self.head_site, 2].copy()
+
+    @property
+    def torque(self) -> np.ndarray:
+        """Applied joint torques (N m, flexion/forward positive), (n, 3)."""
+        return self.data.qfrc_actuator.reshape(self.n, 3).copy()
+
+    def energy(self) -> np.ndarray:
+        """Total mechanical energy of the whole model (J): potential + kinetic."""
+        return float(self.data.energy[0] + self.data.energy[1])

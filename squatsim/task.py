@@ -1,0 +1,104 @@
+"""The squat-to-stand task: reward (thesis eqs. 13-14) and termination, vectorised over bodies.
+
+Kept apart from the physics (:mod:`squatsim.sim`) and the learner, as in dm_control: the task
+reads the simulator's state and says what each step is worth and whether the episode ended.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from squatsim.body import BodyModel
+from squatsim.model import standing_com_height
+
+# Why an episode ended; index 0 means it goes on.
+TERMINATION_REASONS = ("", "success", "nonfinite", "joint_limit", "head_low", "time_limit")
+RUNNING, SUCCESS, NONFINITE, JOINT_LIMIT, HEAD_LOW, TIME_LIMIT = range(6)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Reward weights and termination thresholds (defaults follow the thesis, section 5.2).
+
+    ``fail_abs_height=True`` is the documented fix of eq. 14: the fail reward is
+    ``fail_base - fail_height * |h_hat|`` so that failing lower costs more; ``False`` gives the
+    thesis's literal ``fail_base - fail_height * h_hat`` (which pays a policy to fall).
+    """
+
+    omega: float = 0.5
+    success_reward: float = 1000.0
+    fail_base: float = -100.0
+    fail_height: float = 400.0
+    fail_abs_height: bool = True
+    com_x_scale: float | None = None  # metres; None = the body's foot length
+    success_height: float = 0.99
+    success_speed: float = 0.1
+    head_fail_fraction: float = 0.5
+    time_limit: float = 8.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.omega, (int, float)) and 0.0 <= float(self.omega) <= 1.0):
+            raise ValueError(f"omega must be a number in [0, 1], got {self.omega!r}")
+        if not self.time_limit > 0:
+            raise ValueError(f"time_limit must be positive, got {self.time_limit}")
+        if self.com_x_scale is not None and not self.com_x_scale > 0:
+            raise ValueError(f"com_x_scale must be positive, got {self.com_x_scale}")
+
+
+class SquatTask:
+    """Evaluates reward terms and termination for arrays of body states."""
+
+    def __init__(self, config: TaskConfig, body: BodyModel) -> None:
+        self.config, self.body = config, body
+        self.standing_height = standing_com_height(body)
+        self.com_x_scale = config.com_x_scale or body.foot_length
+        ranges = np.array(body.joint_ranges)
+        self.q_low, self.q_high = ranges[:, 0], ranges[:, 1]
+
+    def evaluate(
+        self,
+        qpos: np.ndarray,
+        qvel: np.ndarray,
+        com: np.ndarray,
+        com_velocity: np.ndarray,
+        head_height: np.ndarray,
+        action: np.ndarray,
+        time: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Reward, termination code (see ``TERMINATION_REASONS``) and reward terms per body.
+
+        ``action`` is the normalised torque in [-1, 1]; ``time`` the elapsed episode time (s).
+        """
+        c = self.config
+        finite = (np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1) & np.isfinite(com).all(1)
+                  & np.isfinite(com_velocity).all(1))
+        com = np.where(finite[:, None], com, 0.0)
+        h_hat = com[:, 1] / self.standing_height - 1.0
+        effort = np.linalg.norm(action, axis=1) / np.sqrt(action.shape[1])
+        com_x = com[:, 0] / self.com_x_scale
+        effort_term = -c.omega * effort
+        safety_term = (1.0 - c.omega) * com_x
+
+        code = np.full(len(h_hat), RUNNING)
+        speed = np.linalg.norm(np.where(finite[:, None], com_velocity, 0.0), axis=1)
+        code[time >= c.time_limit - 1e-9] = TIME_LIMIT
+        code[(com[:, 1] >= c.success_height * self.standing_height)
+             & (speed <= c.success_speed)] = SUCCESS
+        code[head_height < c.head_fail_fraction * self.body.height] = HEAD_LOW
+        code[((qpos < self.q_low) | (qpos > self.q_high)).any(1)] = JOINT_LIMIT
+        code[~finite] = NONFINITE
+
+        fail_h = np.abs(h_hat) if c.fail_abs_height else h_hat
+        terminal = np.where(code == SUCCESS, c.success_reward,
+                            np.where(code > SUCCESS, c.fail_base - c.fail_height * fail_h, 0.0))
+        running = code == RUNNING
+        reward = np.where(running, h_hat + effort_term + safety_term, terminal)
+        terms = {
+            "reward_height": np.where(running, h_hat, 0.0),
+            "reward_effort": np.where(running, effort_term, 0.0),
+            "reward_safety": np.where(running, safety_term, 0.0),
+            "reward_terminal": terminal,
+        }
+        return reward, code, terms

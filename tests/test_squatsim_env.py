@@ -1,0 +1,169 @@
+"""The Gymnasium env: API checkers, registration, seeding, pickling, rewards, terminations."""
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import squatsim
+from squatsim.body import REFERENCE_BODY
+from squatsim.envs.squat_to_stand import SquatToStandEnv
+from squatsim.model import standing_com_height
+from squatsim.task import (
+    HEAD_LOW,
+    JOINT_LIMIT,
+    NONFINITE,
+    RUNNING,
+    SUCCESS,
+    TIME_LIMIT,
+    SquatTask,
+    TaskConfig,
+)
+
+
+def test_env_checkers_pass():
+    gym_check_env(SquatToStandEnv(omega=0.3), skip_render_check=True)
+    sb3_check_env(SquatToStandEnv(omega=0.3), warn=False)
+
+
+def test_registered_and_omega_validated():
+    env = gym.make("squatsim/SquatToStand-v0", omega=0.3)
+    assert env.unwrapped.omega == 0.3
+    assert squatsim.ENV_ID == "squatsim/SquatToStand-v0"
+    for bad in (-0.1, 1.5, float("nan"), "0.5"):
+        with pytest.raises(ValueError, match="omega"):
+            SquatToStandEnv(omega=bad)
+
+
+def _rollout(env, seed, n=120):
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(rng.uniform(-0.6, 0.6, 3).astype(np.float32))
+        out.append(np.append(obs, r))
+        if term:
+            obs, _ = env.reset()
+    return np.concatenate(out)
+
+
+def test_seeded_determinism():
+    a, b = SquatToStandEnv(omega=0.4), SquatToStandEnv(omega=0.4)
+    np.testing.assert_array_equal(_rollout(a, 7), _rollout(b, 7))
+    assert not np.array_equal(_rollout(a, 7), _rollout(b, 8))
+
+
+def test_pickled_env_continues_identically():
+    env = SquatToStandEnv(omega=0.4)
+    env.reset(seed=1)
+    for _ in range(2):
+        env.step(np.full(3, 0.2, dtype=np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(3):
+        a = env.step(np.full(3, 0.2, dtype=np.float32))
+        b = clone.step(np.full(3, 0.2, dtype=np.float32))
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]
+
+
+def test_start_pose_com_over_mtp():
+    env = SquatToStandEnv(reset_noise_scale=0.0)
+    _, info = env.reset(seed=0)
+    assert abs(info["com"][0]) < 1e-3
+    assert np.all(info["com_velocity"] == 0)
+    env = SquatToStandEnv()  # with the default seeded noise, still close
+    _, info = env.reset(seed=0)
+    assert abs(info["com"][0]) < 0.02
+
+
+def test_info_has_every_reward_term_and_they_sum_to_the_reward():
+    env = SquatToStandEnv(omega=0.3)
+    env.reset(seed=0)
+    _, reward, term, _, info = env.step(np.array([0.5, 0.5, 0.5], dtype=np.float32))
+    assert not term
+    terms = ["reward_height", "reward_effort", "reward_safety", "reward_terminal"]
+    assert reward == pytest.approx(sum(info[k] for k in terms))
+    assert info["torque"] == pytest.approx(0.5 * np.array(REFERENCE_BODY.torque_limits))
+    for key in ("com", "com_velocity", "perturbation_force", "time"):
+        assert key in info
+
+
+# -- reward and termination on constructed states -------------------------------------------
+
+def _evaluate(task, *, q=(0.5, 1.5, 1.5), com=(0.05, 0.8), vel=(0.0, 0.2), head=1.2,
+              action=(0.5, -0.5, 0.0), time=1.0):
+    arr = lambda v: np.array([v], dtype=float)  # noqa: E731
+    return task.evaluate(arr(q), np.zeros((1, 3)), arr(com), arr(vel), arr(head), arr(action),
+                         arr(time))
+
+
+def test_running_reward_is_height_minus_ecological_cost():
+    task = SquatTask(TaskConfig(omega=0.3), REFERENCE_BODY)
+    reward, code, terms = _evaluate(task)
+    h_hat = 0.8 / standing_com_height(REFERENCE_BODY) - 1
+    effort = np.linalg.norm([0.5, -0.5, 0.0]) / np.sqrt(3)
+    ec = 0.3 * effort - 0.7 * 0.05 / REFERENCE_BODY.foot_length
+    assert code[0] == RUNNING
+    assert reward[0] == pytest.approx(h_hat - ec)
+    assert terms["reward_effort"][0] == pytest.approx(-0.3 * effort)
+    # omega really trades the terms: at 1 only effort counts, at 0 only the lean
+    r1 = _evaluate(SquatTask(TaskConfig(omega=1.0), REFERENCE_BODY))[2]
+    r0 = _evaluate(SquatTask(TaskConfig(omega=0.0), REFERENCE_BODY))[2]
+    assert r1["reward_safety"][0] == 0 and r1["reward_effort"][0] < 0
+    assert r0["reward_effort"][0] == 0 and r0["reward_safety"][0] > 0
+
+
+def test_success_when_high_and_slow():
+    task = SquatTask(TaskConfig(), REFERENCE_BODY)
+    h = standing_com_height(REFERENCE_BODY)
+    reward, code, _ = _evaluate(task, com=(0.0, 0.995 * h), vel=(0.05, 0.05))
+    assert code[0] == SUCCESS and reward[0] == 1000
+    _, code, _ = _evaluate(task, com=(0.0, 0.995 * h), vel=(0.0, 0.2))  # too fast
+    assert code[0] == RUNNING
+    _, code, _ = _evaluate(task, com=(0.0, 0.98 * h), vel=(0.0, 0.0))  # too low
+    assert code[0] == RUNNING
+
+
+@pytest.mark.parametrize(
+    "kwargs, expected",
+    [
+        (dict(q=(0.5, 2.9, 1.5)), JOINT_LIMIT),
+        (dict(q=(0.5, 1.5, -0.7)), JOINT_LIMIT),
+        (dict(head=0.8), HEAD_LOW),
+        (dict(time=8.0), TIME_LIMIT),
+        (dict(com=(np.nan, 0.8)), NONFINITE),
+    ],
+)
+def test_failures_get_the_fail_reward(kwargs, expected):
+    task = SquatTask(TaskConfig(), REFERENCE_BODY)
+    reward, code, terms = _evaluate(task, **kwargs)
+    assert code[0] == expected
+    com_y = 0.0 if expected == NONFINITE else 0.8
+    h_hat = com_y / standing_com_height(REFERENCE_BODY) - 1
+    assert reward[0] == pytest.approx(-100 - 400 * abs(h_hat))
+    assert terms["reward_terminal"][0] == reward[0]
+    assert np.isfinite(reward[0])
+
+
+def test_fail_reward_grows_with_distance_and_thesis_literal_option():
+    fixed = SquatTask(TaskConfig(), REFERENCE_BODY)
+    literal = SquatTask(TaskConfig(fail_abs_height=False), REFERENCE_BODY)
+    low = _evaluate(fixed, head=0.5, com=(0, 0.4))[0][0]
+    high = _evaluate(fixed, head=0.5, com=(0, 0.8))[0][0]
+    assert low < high < -100  # failing lower costs more
+    assert _evaluate(literal, head=0.5, com=(0, 0.4))[0][0] > -100  # eq. 14 as printed
+
+
+def test_time_limit_terminates_with_fail_reward():
+    env = SquatToStandEnv(time_limit=0.2)
+    env.reset(seed=0)
+    for _ in range(10):
+        _, reward, term, trunc, info = env.step(np.zeros(3, dtype=np.float32))
+        if term:
+            break
+    if info["termination_reason"] == "time_limit":
+        assert reward < -100 and not trunc
+    assert term and info["time"] == pytest.approx(0.2)

@@ -1,0 +1,106 @@
+"""Physics: the perturbation force, energy conservation, numerical health."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from squatsim.body import REFERENCE_BODY
+from squatsim.model import squat_pose
+from squatsim.sim import BatchedSquatSim
+from squatsim.vec_env import make_vec_env
+
+
+def _moving_sim(gain=30.0, n=1):
+    sim = BatchedSquatSim(n, perturbation_gain=gain)
+    q = squat_pose(REFERENCE_BODY, 1.6, 1.4)
+    sim.set_state(slice(None), q, np.array([0.3, -1.2, -0.8]))
+    sim.forward()
+    return sim
+
+
+def test_perturbation_force_is_minus_gain_m_vy_at_the_com():
+    sim = _moving_sim(gain=30.0)
+    m, d = sim.model, sim.data
+    vy = sim.com_velocity[0, 1]
+    assert abs(vy) > 0.05  # the constructed state is moving vertically
+    sim._apply_perturbation()
+    forces = d.xfrc_applied[sim.body_ids[0]]
+    total = forces[:, :3].sum(axis=0)
+    np.testing.assert_allclose(total, [-30.0 * REFERENCE_BODY.mass * vy, 0, 0], rtol=1e-12)
+    assert np.all(forces[:, 3:] == 0)
+    # no moment about the whole-body COM
+    com = d.subtree_com[sim.roots[0]]
+    moment = np.cross(d.xipos[sim.body_ids[0]] - com, forces[:, :3]).sum(axis=0)
+    np.testing.assert_allclose(moment, 0, atol=1e-9)
+    # same generalised force as the resultant applied at the whole-body COM
+    jac = np.zeros((3, m.nv))
+    mujoco.mj_jacSubtreeCom(m, d, jac, sim.roots[0])
+    expected = jac.T @ total
+    actual = np.zeros(m.nv)
+    for b, f in zip(sim.body_ids[0], forces):
+        mujoco.mj_applyFT(m, d, f[:3], np.zeros(3), d.xipos[b], b, actual)
+    np.testing.assert_allclose(actual, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_perturbation_is_recomputed_every_substep():
+    sim = _moving_sim()
+    seen = []
+    original = sim._apply_perturbation
+
+    def spy():
+        original()
+        seen.append(sim.perturbation[0])
+
+    sim._apply_perturbation = spy
+    sim.step(np.zeros((1, 3)))
+    assert len(seen) == sim.frame_skip
+    assert len(set(np.round(seen, 9))) == sim.frame_skip  # the force changes with the state
+
+
+def test_perturbation_changes_the_motion_and_zero_gain_disables_it():
+    a, b = _moving_sim(gain=30.0), _moving_sim(gain=0.0)
+    for _ in range(5):
+        a.step(np.zeros((1, 3)))
+        b.step(np.zeros((1, 3)))
+    assert np.all(b.data.xfrc_applied == 0)
+    assert np.abs(a.qpos - b.qpos).max() > 1e-3
+
+
+def test_mechanical_energy_is_conserved_without_torque_damping_or_push():
+    sim = BatchedSquatSim(1, perturbation_gain=0.0, frame_skip=1, timestep=0.0005)
+    sim.set_state(0, squat_pose(REFERENCE_BODY, 1.6, 1.4), np.zeros(3))
+    sim.forward()
+    e0 = sim.energy()
+    # potential energy of the COM drop, as the scale of what moves
+    scale = REFERENCE_BODY.mass * 9.81 * 0.3
+    energies = []
+    for _ in range(600):  # 0.3 s of free fall of the chain
+        sim.step(np.zeros((1, 3)))
+        energies.append(sim.energy())
+    drift = np.max(np.abs(np.array(energies) - e0))
+    assert np.abs(sim.qvel).max() > 1.0  # it really moved
+    assert drift < 0.01 * scale
+
+
+def test_no_mujoco_warnings_under_random_control():
+    env = make_vec_env(16, seed=3, omega=0.5)
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(250):  # 5 s
+        env.step(rng.uniform(-1, 1, (16, 3)))
+    counts = [w.number for w in env.batch.sim.data.warning]
+    assert sum(counts) == 0, counts
+
+
+@pytest.mark.parametrize("bad", [np.inf, np.nan])
+def test_nonfinite_state_is_a_flagged_failure_and_no_nan_leaves(bad):
+    from squatsim.envs.squat_to_stand import SquatToStandEnv
+
+    env = SquatToStandEnv(omega=0.5)
+    env.reset(seed=0)
+    env.batch.sim.qvel[0, 1] = bad
+    obs, reward, terminated, truncated, info = env.step(np.array([np.nan, 0, 0]))
+    assert terminated and not truncated
+    assert info["nonfinite"] and info["termination_reason"] == "nonfinite"
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+    assert all(np.all(np.isfinite(v)) for v in info.values() if not isinstance(v, str))
