@@ -1,0 +1,154 @@
+"""Analysis of a template dataset (thesis 5.6, 5.9.1): Figures 12 and 13 and their validation.
+
+Per unit (omega, trial), over its top-k episodes: the normalised trajectory area (signed area
+between the vertical axis and the normalised COM path, forward positive) and the total torque
+(sum over joints of the time integral of |torque|, N m s). Figure 13 shows both normalised by
+their maximum over omegas, as mean and SEM over trials. The thesis's validation: both decrease
+with omega (Spearman correlation of the per-omega means with omega <= -0.8 for each).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from comtraj import TemplateDataset, area, load_dataset
+from comtraj.preprocess import height_grid
+
+SPEARMAN_BAR = -0.8
+
+
+@dataclass(frozen=True)
+class OmegaSummary:
+    """Per-omega mean and SEM over trials of the area and total torque."""
+
+    omega: float
+    n_trials: int
+    area_mean: float
+    area_sem: float
+    torque_mean: float
+    torque_sem: float
+    success_rate: float
+
+
+def unit_metrics(dataset: TemplateDataset) -> list[dict]:
+    """Area, total torque and success rate of every unit with a mean trajectory."""
+    rows = []
+    for unit in dataset.usable_units:
+        top = unit.processed()["topk_index"]
+        episodes = unit.episodes()
+        torque = [float(np.sum(np.abs(episodes[i].torque[1:]))
+                        * np.mean(np.diff(episodes[i].time))) for i in top]
+        rows.append({"omega": unit.omega, "trial": unit.trial,
+                     "area": float(np.mean(area(unit.top_k_trajectories))),
+                     "total_torque": float(np.mean(torque)),
+                     "success_rate": unit.success_rate, "n_top": unit.n_top})
+    return rows
+
+
+def summarise(rows: list[dict]) -> list[OmegaSummary]:
+    out = []
+    for w in sorted({r["omega"] for r in rows}):
+        sel = [r for r in rows if r["omega"] == w]
+        a = np.array([r["area"] for r in sel])
+        t = np.array([r["total_torque"] for r in sel])
+        sem = (lambda v: float(stats.sem(v)) if len(v) > 1 else 0.0)  # noqa: E731
+        out.append(OmegaSummary(w, len(sel), float(a.mean()), sem(a), float(t.mean()), sem(t),
+                                float(np.mean([r["success_rate"] for r in sel]))))
+    return out
+
+
+def spearman_trends(summary: list[OmegaSummary]) -> dict[str, float]:
+    """Spearman correlation of per-omega mean area and total torque with omega."""
+    w = [s.omega for s in summary]
+    if len(w) < 3:
+        return {"area": float("nan"), "total_torque": float("nan")}
+    return {"area": float(stats.spearmanr(w, [s.area_mean for s in summary])[0]),
+            "total_torque": float(stats.spearmanr(w, [s.torque_mean for s in summary])[0])}
+
+
+def analyse(templates: str | Path, out: str | Path) -> dict:
+    """Write fig12/fig13 PNGs and the CSVs behind them; return the numbers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ds = load_dataset(templates)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = unit_metrics(ds)
+    if not rows:
+        raise ValueError(f"{templates}: no unit has a successful episode to analyse")
+    summary = summarise(rows)
+    trends = spearman_trends(summary)
+    omegas, mean_traj = ds.templates()
+
+    _write_csv(out / "unit_metrics.csv", rows)
+    _write_csv(out / "fig13_area_torque.csv", [s.__dict__ for s in summary])
+    y = height_grid(ds.n_points)
+    _write_csv(out / "fig12_mean_trajectories.csv",
+               [{"y": float(y[i]), **{f"x_omega_{w:.2f}": float(mean_traj[k, i])
+                                      for k, w in enumerate(omegas)}} for i in range(len(y))])
+
+    fig, ax = plt.subplots(figsize=(5, 6))
+    colours = plt.cm.viridis(np.linspace(0, 1, len(omegas)))
+    for k, w in enumerate(omegas):
+        ax.plot(mean_traj[k], y, color=colours[k], label=f"ω={w:.1f}")
+    ax.set(xlabel="normalised COM x (forward +)", ylabel="normalised COM height",
+           title="Fig. 12: mean template per ω")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "fig12_mean_trajectories.png", dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+    w = np.array([s.omega for s in summary])
+    for ax, key, label in ((axes[0], "area", "normalised area"),
+                           (axes[1], "torque", "normalised total torque")):
+        mean = np.array([getattr(s, f"{key}_mean") for s in summary])
+        sem = np.array([getattr(s, f"{key}_sem") for s in summary])
+        scale = np.max(np.abs(mean)) or 1.0
+        ax.bar(w, mean / scale, width=0.07, yerr=sem / scale, capsize=3)
+        name = "area" if key == "area" else "total_torque"
+        ax.set(xlabel="ω", ylabel=label, title=f"Spearman ρ = {trends[name]:.2f}")
+    fig.suptitle("Fig. 13: area and total torque per ω (mean ± SEM over trials)")
+    fig.tight_layout()
+    fig.savefig(out / "fig13_area_torque.png", dpi=120)
+    plt.close(fig)
+    return {"summary": summary, "spearman": trends,
+            "passes": bool(trends["area"] <= SPEARMAN_BAR
+                           and trends["total_torque"] <= SPEARMAN_BAR)}
+
+
+def render_omega_videos(templates: str | Path, out: str | Path, omegas=None) -> list[Path]:
+    """One MP4 per omega with the policy of its first usable trial (the simulator's writer)."""
+    from squatsim.rollout import load_policy, render_episode
+
+    ds = load_dataset(templates)
+    root, out = Path(templates), Path(out)
+    paths = []
+    for w in ds.omegas:
+        if omegas is not None and not np.any(np.isclose(w, omegas)):
+            continue
+        unit = next(u for u in ds.usable_units if np.isclose(u.omega, w))
+        policy = load_policy(root / unit.metadata["policy"])
+        path, _, _ = render_episode({"omega": float(w), **_env_kwargs(ds)}, policy,
+                                    out / f"rollout_omega_{w:.2f}.mp4", seed=unit.seed)
+        paths.append(path)
+    return paths
+
+
+def _env_kwargs(ds: TemplateDataset) -> dict:
+    return dict(ds.manifest.get("config", {}).get("solver", {}).get("env_kwargs", {}))
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)

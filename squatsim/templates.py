@@ -1,0 +1,305 @@
+"""Template generation at scale (thesis Algorithm 4): one PPO training per (omega, trial) unit.
+
+Every unit trains, evaluates and is written atomically to the dataset folder (``comtraj``
+format) before it counts as done; a re-run skips finished units, so an interrupted or crashed
+run loses nothing finished. Units run in parallel on local cores (spawned processes) or as Ray
+tasks on a cluster.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, replace
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from squatsim.solver import SolverConfig
+
+OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Budget of a template run."""
+
+    omegas: tuple[float, ...]
+    trials: int
+    solver: SolverConfig
+
+
+PRESETS: dict[str, Preset] = {
+    "smoke": Preset((0.0, 1.0), 1, SolverConfig(total_steps=8_192, n_envs=16, n_steps=256,
+                                                 batch_size=1024, eval_episodes=4)),
+    "quick": Preset(OMEGA_GRID, 1, SolverConfig(total_steps=2_000_000)),
+    "thesis": Preset(OMEGA_GRID, 20, SolverConfig(total_steps=5_000_000)),
+}
+
+
+class OptionError(ValueError):
+    """A bad command-line option, found before any work starts."""
+
+
+@dataclass(frozen=True)
+class Unit:
+    omega: float
+    trial: int
+    seed: int
+
+
+def plan_units(omegas: Sequence[float], trials: int, base_seed: int) -> list[Unit]:
+    """All (omega, trial) units with distinct, reproducible seeds."""
+    return [Unit(float(w), t, base_seed + 1000 * int(round(w * 100)) + t)
+            for w in omegas for t in range(1, trials + 1)]
+
+
+def validate_options(omegas: Sequence[float], trials: int, workers: int, backend: str,
+                     out: Path) -> None:
+    """Raise :class:`OptionError` with a one-line message for any bad option."""
+    for w in omegas:
+        if not (isinstance(w, (int, float)) and np.isfinite(w) and 0.0 <= w <= 1.0):
+            raise OptionError(f"--omegas: {w!r} is outside [0, 1]")
+    if len(set(omegas)) != len(omegas) or not omegas:
+        raise OptionError("--omegas: give one or more distinct values")
+    if trials < 1:
+        raise OptionError(f"--trials: must be >= 1, got {trials}")
+    if workers < 1:
+        raise OptionError(f"--workers: must be >= 1, got {workers}")
+    if backend not in ("local", "ray"):
+        raise OptionError(f"--backend: must be 'local' or 'ray', got {backend!r}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as err:
+        raise OptionError(f"--out: {out} is not writable ({err.strerror or err})") from err
+
+
+def run_config(preset: str, omegas, trials, steps, seed) -> tuple[tuple[float, ...], int,
+                                                                   SolverConfig]:
+    """Resolve a preset and overrides into (omegas, trials, solver config)."""
+    if preset not in PRESETS:
+        raise OptionError(f"--preset: unknown preset {preset!r} (choose from "
+                          f"{', '.join(PRESETS)})")
+    p = PRESETS[preset]
+    solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
+    if steps is not None and steps < 1:
+        raise OptionError(f"--steps: must be >= 1, got {steps}")
+    return tuple(omegas) if omegas is not None else p.omegas, trials or p.trials, solver
+
+
+def policy_dir(root: Path, unit: Unit) -> Path:
+    return root / "policies" / f"omega_{unit.omega:.2f}" / f"trial_{unit.trial:03d}"
+
+
+def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
+    """Train, evaluate and write one unit; returns a summary. Safe to run in a worker process."""
+    import mujoco
+
+    from comtraj import Episode, write_unit
+    from squatsim.solver import train_policy, write_learning_curve
+
+    root_path = Path(root)
+    pdir = policy_dir(root_path, unit)
+
+    def report(done: int, total: int) -> None:
+        if progress is not None:
+            progress[(unit.omega, unit.trial)] = done
+
+    _, result = train_policy(unit.omega, unit.seed, solver, save_path=pdir / "policy.zip",
+                             progress=report)
+    write_learning_curve(pdir / "learning_curve.csv", result.learning_curve)
+    episodes = [Episode(e.time, e.com_x, e.com_y, e.torque, e.episode_return, e.success,
+                        e.seed if e.seed is not None else -1) for e in result.episodes]
+    reasons: dict[str, int] = {}
+    for e in result.episodes:
+        reasons[e.termination_reason] = reasons.get(e.termination_reason, 0) + 1
+    write_unit(root_path, unit.omega, unit.trial, episodes, top_k=10, seed=unit.seed, metadata={
+        "policy": str(pdir.relative_to(root_path) / "policy.zip"),
+        "learning_curve": str(pdir.relative_to(root_path) / "learning_curve.csv"),
+        "wall_time_s": result.wall_time, "steps": result.steps,
+        "eval_success_rate": result.success_rate, "eval_termination_reasons": reasons,
+        "mujoco": mujoco.__version__,
+    })
+    return {"omega": unit.omega, "trial": unit.trial, "success_rate": result.success_rate,
+            "wall_time_s": result.wall_time}
+
+
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _logger(root: Path) -> logging.Logger:
+    log = logging.getLogger(f"squatsim.templates.{root}")
+    log.setLevel(logging.INFO)
+    if not log.handlers:
+        handler = logging.FileHandler(root / "generate.log")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        log.addHandler(handler)
+    return log
+
+
+def _manifest_config(omegas, trials, solver: SolverConfig, seed: int) -> dict:
+    return {"omegas": list(omegas), "trials": trials, "seed": seed, "solver": solver.to_dict(),
+            "top_k": 10, "n_points": 60}
+
+
+def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int) -> None:
+    """Write the manifest, or check that an existing one describes the same run (for resuming)."""
+    import json
+
+    import mujoco
+
+    import squatsim
+    from comtraj import write_manifest
+
+    config = _manifest_config(omegas, trials, solver, seed)
+    manifest = root / "manifest.json"
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text())["config"]
+        except (ValueError, KeyError) as err:
+            raise OptionError(f"--out: {manifest} is not a template manifest ({err})") from err
+        if old.get("solver") != config["solver"] or old.get("seed") != seed:
+            key = next((k for k in config["solver"]
+                        if old.get("solver", {}).get(k) != config["solver"][k]), "seed")
+            raise OptionError(f"--out: {root} holds templates made with another configuration "
+                              f"(solver field {key!r} differs); choose another --out")
+        config["omegas"] = sorted(set(old.get("omegas", [])) | set(omegas))
+        config["trials"] = max(int(old.get("trials", 0)), trials)
+    write_manifest(root, config, library_versions_extra={
+        "mujoco": mujoco.__version__, "squatsim": getattr(squatsim, "__version__", "0.1.0"),
+        **_training_versions()})
+
+
+def _training_versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    return {"torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
+            "gymnasium": gymnasium.__version__}
+
+
+def generate_templates(
+    root: str | Path,
+    *,
+    preset: str = "quick",
+    omegas: Sequence[float] | None = None,
+    trials: int | None = None,
+    steps: int | None = None,
+    workers: int | None = None,
+    backend: str = "local",
+    seed: int = 0,
+    show_progress: bool = True,
+) -> dict:
+    """Run every unfinished unit; returns a summary. Options are checked before any work."""
+    from tqdm import tqdm
+
+    from comtraj import unit_exists
+
+    root = Path(root)
+    omegas, trials, solver = run_config(preset, omegas, trials, steps, seed)
+    workers = max(1, os.cpu_count() or 1) if workers is None else workers
+    validate_options(omegas, trials, workers, backend, root)
+    prepare_dataset(root, omegas, trials, solver, seed)
+    log = _logger(root)
+    units = plan_units(omegas, trials, seed)
+    pending = [u for u in units if not unit_exists(root, u.omega, u.trial)]
+    log.info("run: preset=%s units=%d pending=%d workers=%d backend=%s", preset, len(units),
+             len(pending), workers, backend)
+    summary = {"units": len(units), "skipped": len(units) - len(pending), "finished": [],
+               "failed": [], "interrupted": False}
+    if not pending:
+        return summary
+    bar = tqdm(total=len(pending) * solver.total_steps, unit="step", unit_scale=True,
+               desc=f"templates 0/{len(pending)} units", disable=not show_progress,
+               file=sys.stderr, smoothing=0.05)
+    t0 = time.time()
+    try:
+        runner = _run_ray if backend == "ray" else _run_local
+        for unit, outcome in runner(str(root), pending, solver, workers, bar):
+            if isinstance(outcome, BaseException):
+                summary["failed"].append({"omega": unit.omega, "trial": unit.trial,
+                                          "error": f"{type(outcome).__name__}: {outcome}"})
+                log.error("unit omega=%.2f trial=%d failed: %r", unit.omega, unit.trial, outcome)
+            else:
+                summary["finished"].append(outcome)
+                log.info("unit omega=%.2f trial=%d done: success %.2f in %.0f s", unit.omega,
+                         unit.trial, outcome["success_rate"], outcome["wall_time_s"])
+            n = len(summary["finished"]) + len(summary["failed"])
+            bar.set_description(f"templates {n}/{len(pending)} units")
+    except KeyboardInterrupt:
+        summary["interrupted"] = True
+        log.warning("interrupted: finished units are on disk; re-run to resume")
+    finally:
+        bar.close()
+    summary["wall_time_s"] = time.time() - t0
+    log.info("end: %d finished, %d failed in %.0f s", len(summary["finished"]),
+             len(summary["failed"]), summary["wall_time_s"])
+    return summary
+
+
+def _run_local(root: str, units: list[Unit], solver: SolverConfig, workers: int, bar):
+    ctx = get_context("spawn")
+    with ctx.Manager() as manager:
+        progress = manager.dict()
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(units)), mp_context=ctx,
+                                   initializer=_worker_init)
+        try:
+            futures = {pool.submit(run_unit, root, u, solver, progress): u for u in units}
+            done_steps = 0
+            pending = set(futures)
+            while pending:
+                finished, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    done_steps += solver.total_steps
+                    progress.pop((futures[f].omega, futures[f].trial), None)
+                    try:
+                        yield futures[f], f.result()
+                    except Exception as err:  # a crashed or killed worker
+                        yield futures[f], err
+                running = sum(min(v, solver.total_steps) for v in progress.values())
+                bar.n = min(bar.total, done_steps + running)
+                bar.refresh()
+        except KeyboardInterrupt:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _run_ray(root: str, units: list[Unit], solver: SolverConfig, workers: int, bar):
+    try:
+        import ray
+    except ImportError as err:
+        raise OptionError("--backend ray: ray is not installed (pip install '.[cluster]')") from err
+    if not ray.is_initialized():
+        # RAY_ADDRESS (the usual setting) selects a cluster; without it a local instance starts
+        ray.init(num_cpus=None if os.environ.get("RAY_ADDRESS") else workers,
+                 ignore_reinit_error=True, log_to_driver=False)
+
+    @ray.remote(num_cpus=1)
+    def remote_unit(unit: Unit) -> dict:
+        _worker_init()
+        return run_unit(root, unit, solver)
+
+    refs = {remote_unit.remote(u): u for u in units}
+    pending = list(refs)
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        for ref in ready:
+            try:
+                yield refs[ref], ray.get(ref)
+            except Exception as err:
+                yield refs[ref], err
+            bar.update(solver.total_steps)

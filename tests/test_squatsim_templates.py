@@ -1,0 +1,114 @@
+"""Template generation: presets, option errors, atomic resumable units, Ray backend, analysis."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comtraj import Episode, load_dataset, unit_exists, write_manifest, write_unit
+from squatsim.analysis import analyse
+from squatsim.templates import OptionError, generate_templates, plan_units
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = ROOT / "scripts" / "generate_templates.py"
+
+
+def _script(*args, timeout=300):
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--omegas", "0.0,1.5"], "--omegas: 1.5 is outside [0, 1]"),
+    (["--preset", "huge"], "--preset: unknown preset 'huge'"),
+    (["--workers", "0"], "--workers: must be >= 1"),
+    (["--backend", "slurm"], "--backend: must be 'local' or 'ray'"),
+])
+def test_bad_options_fail_fast_with_one_line(tmp_path, args, message):
+    result = _script("--out", str(tmp_path / "t"), *args, timeout=60)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0]
+    assert not (tmp_path / "t" / "units").exists()  # no work started
+
+
+def test_unwritable_out_is_an_option_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OptionError, match="--out: .* is not writable"):
+        generate_templates(blocker / "sub", preset="smoke", show_progress=False)
+
+
+def test_smoke_run_writes_units_and_a_rerun_resumes(tmp_path):
+    out = tmp_path / "templates"
+    result = _script("--preset", "smoke", "--out", str(out), "--workers", "2", "--quiet")
+    assert result.returncode == 0, result.stderr
+    ds = load_dataset(out)
+    assert sorted(u.omega for u in ds.units) == [0.0, 1.0]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["solver"]["total_steps"] == 8192
+    assert {"torch", "stable_baselines3", "mujoco"} <= set(manifest["library_versions"])
+    for u in ds.units:
+        assert (out / u.metadata["policy"]).exists()
+        assert (out / u.metadata["learning_curve"]).read_text().startswith("steps,")
+        assert len(u.episodes()) == 4
+    assert "done" in (out / "generate.log").read_text()
+    # a re-run skips the finished units
+    summary = generate_templates(out, preset="smoke", show_progress=False)
+    assert summary["skipped"] == 2 and summary["finished"] == []
+    # a different configuration in the same folder is refused
+    with pytest.raises(OptionError, match="another configuration"):
+        generate_templates(out, preset="smoke", steps=4096, show_progress=False)
+
+
+def test_ray_backend_runs_the_same_units(tmp_path):
+    ray = pytest.importorskip("ray")
+    out = tmp_path / "templates"
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        summary = generate_templates(out, preset="smoke", omegas=[0.5], backend="ray",
+                                     workers=1, show_progress=False)
+    finally:
+        ray.shutdown()
+    assert len(summary["finished"]) == 1 and not summary["failed"]
+    assert unit_exists(out, 0.5, 1)
+
+
+def test_unit_seeds_are_distinct_and_reproducible():
+    a, b = plan_units([0.0, 0.1, 1.0], 3, 0), plan_units([0.0, 0.1, 1.0], 3, 0)
+    assert a == b and len({u.seed for u in a}) == 9
+
+
+def _synthetic_dataset(root: Path, trend: float) -> None:
+    """Labelled synthetic units (not simulator output): lean and torque fall with omega when
+    trend > 0, rise when trend < 0."""
+    write_manifest(root, {"source": "synthetic test data"})
+    rng = np.random.default_rng(0)
+    for w in np.round(np.linspace(0, 1, 6), 1):
+        for trial in (1, 2):
+            eps = []
+            for k in range(12):
+                y = np.linspace(0.7, 1.0, 50)
+                s = np.sin(np.linspace(0, np.pi, 50))
+                lean = 0.05 + trend * 0.1 * (1 - w) + 0.005 * rng.standard_normal()
+                torque = np.full((50, 3), 100.0 + trend * 200 * (1 - w) + rng.normal(0, 5))
+                eps.append(Episode(np.arange(50) * 0.02, lean * s, y, torque, 900.0 - k, True, k))
+            write_unit(root, float(w), trial, eps, top_k=10)
+
+
+@pytest.mark.parametrize("trend, passes", [(1.0, True), (-1.0, False)])
+def test_analysis_figures_csv_and_spearman_validation(tmp_path, trend, passes):
+    _synthetic_dataset(tmp_path / "t", trend)
+    result = analyse(tmp_path / "t", tmp_path / "a")
+    assert result["passes"] is passes
+    rho = result["spearman"]
+    assert (rho["area"] < -0.8) is passes and (rho["total_torque"] < -0.8) is passes
+    for name in ("fig12_mean_trajectories.png", "fig13_area_torque.png",
+                 "fig13_area_torque.csv", "fig12_mean_trajectories.csv", "unit_metrics.csv"):
+        assert (tmp_path / "a" / name).stat().st_size > 0
+    s0 = result["summary"][0]
+    assert s0.n_trials == 2 and s0.area_sem >= 0
+    assert s0.torque_mean == pytest.approx(3 * abs(100 + trend * 200) * 49 * 0.02, rel=0.1)
