@@ -42,7 +42,7 @@ import platform
 import shutil
 import tempfile
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -145,7 +145,7 @@ def unit_exists(root: str | Path, omega: float, trial: int) -> bool:
 
 
 def _now() -> str:
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _json_default(obj: Any) -> Any:
@@ -473,7 +473,6 @@ class TemplateDataset:
     manifest: dict[str, Any]
     units: tuple[TemplateUnit, ...]
     n_points: int = DEFAULT_N_POINTS
-    _cache: dict = field(default_factory=dict, repr=False)
 
     def __len__(self) -> int:
         return len(self.units)

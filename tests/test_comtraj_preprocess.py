@@ -117,7 +117,8 @@ def test_area_of_known_shapes():
     s = np.sin(2 * np.pi * yy)
     assert area(s) == pytest.approx(0.0, abs=1e-9)
     assert area(s, absolute=True) == pytest.approx(2 / np.pi, rel=1e-3)
-    np.testing.assert_allclose(area(np.stack([circle, -circle])), [np.pi / 8, -np.pi / 8], rtol=1e-3)
+    both = area(np.stack([circle, -circle]))
+    np.testing.assert_allclose(both, [np.pi / 8, -np.pi / 8], rtol=1e-3)
 
 
 def test_similarity_is_equation_15():

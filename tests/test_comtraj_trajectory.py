@@ -25,14 +25,20 @@ def test_valid_trajectory_is_frozen_float64():
         tr.subject = "x"
 
 
+def _put(a, i, v):
+    a = a.copy()
+    a[i] = v
+    return a
+
+
 @pytest.mark.parametrize(
     "mutate,pattern",
     [
         (lambda t, x, y: (t, x[:-1], y), r"mismatched lengths"),
-        (lambda t, x, y: (t, np.where(np.arange(x.size) == 7, np.nan, x), y), r"sample 7.*com_x.*non-finite"),
-        (lambda t, x, y: (t, x, np.where(np.arange(y.size) == 3, np.inf, y)), r"sample 3.*com_y.*non-finite"),
+        (lambda t, x, y: (t, _put(x, 7, np.nan), y), r"sample 7.*com_x.*non-finite"),
+        (lambda t, x, y: (t, x, _put(y, 3, np.inf)), r"sample 3.*com_y.*non-finite"),
         (lambda t, x, y: (t[:5], x[:5], y[:5]), r"too few samples: 5"),
-        (lambda t, x, y: (np.where(np.arange(t.size) == 9, t[8], t), x, y), r"sample 9.*time not strictly increasing"),
+        (lambda t, x, y: (_put(t, 9, t[8]), x, y), r"sample 9.*time not strictly increasing"),
         (lambda t, x, y: (t, x, y[::-1]), r"trajectory never rises"),
     ],
 )
@@ -49,7 +55,7 @@ def test_csv_round_trip(tmp_path):
     p = write_csv(tmp_path / "alice.csv", trs)
     back = read_csv(p)
     assert [(b.subject, b.trial, len(b)) for b in back] == [("alice", 1, 50), ("alice", 2, 40)]
-    for a, b in zip(trs, back):
+    for a, b in zip(trs, back, strict=True):
         np.testing.assert_array_equal(a.time, b.time)
         np.testing.assert_array_equal(a.com_x, b.com_x)
         np.testing.assert_array_equal(a.com_y, b.com_y)
@@ -90,7 +96,8 @@ def _rows_with(i, text):
 BAD_CSVS = {
     "empty": ("", r"empty file"),
     "header_only": ("time,com_x,com_y\n", r"empty file"),
-    "missing_column": ("time,com_x,height\n" + "\n".join(GOOD_ROWS), r"row 1: missing column 'com_y'"),
+    "missing_column": ("time,com_x,height\n" + "\n".join(GOOD_ROWS),
+                       r"row 1: missing column 'com_y'"),
     "non_numeric": ("time,com_x,com_y\n" + "\n".join(_rows_with(4, "0.04,abc,0.54")),
                     r"row 6: column com_x: non-numeric value 'abc'"),
     "nan": ("time,com_x,com_y\n" + "\n".join(_rows_with(9, "0.09,0.01,nan")),

@@ -1,0 +1,18 @@
+"""Inverse RL of the effort-safety weight omega from COM trajectories (thesis sections 5.7-5.9).
+
+Estimators (sbi-like: build, ``fit`` on simulations, ``predict`` on observations):
+
+* :class:`irl.tm.TemplateMatcher` - IRL-TM, softmax-weighted template matching (section 5.7).
+* :class:`irl.cnmp.CNMP` - conditional neural movement primitive used for data augmentation
+  (section 5.8.1), and :func:`irl.cnmp.augment` for one CNMP per omega.
+* :class:`irl.dann.DANN` - IRL-DANN, the MLP regressor trained on simulated + CNMP data (5.8).
+
+Studies and reports: :mod:`irl.study` (Algorithm 5 and the TM/DANN comparison), :mod:`irl.human`
+(estimates for recorded subjects), :mod:`irl.plots`, :mod:`irl.report`. Never imports mujoco or
+squatsim: data come through :mod:`comtraj` (template datasets and CSV files).
+"""
+
+from irl.data import IRLData, stratified_split
+from irl.tm import TemplateMatcher, TMConfig
+
+__all__ = ["IRLData", "TMConfig", "TemplateMatcher", "stratified_split"]

@@ -1,0 +1,171 @@
+"""Entry points of ``scripts/evaluate_irl.py``, ``scripts/evaluate_human.py`` and
+``scripts/bench_irl.py`` (the scripts only call these)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def evaluate_irl_main(argv: Sequence[str] | None = None) -> int:
+    """IRL-TM + CNMP + IRL-DANN study and comparison on a template dataset."""
+    from comtraj import DatasetError, load_dataset
+    from irl._torch import single_thread
+    from irl.data import IRLData
+    from irl.report import summary_table, write_study_outputs
+    from irl.study import PRESETS, preset, run_study, train_final_dann
+
+    p = argparse.ArgumentParser(description=__doc__ and evaluate_irl_main.__doc__)
+    p.add_argument("--templates", type=Path, required=True, help="template dataset directory")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
+                   help="thesis: N=50, K=0..500 step 50; fast: a few minutes on 2 cores")
+    p.add_argument("--repetitions", type=int, default=None, help="override the preset's N")
+    p.add_argument("--K", type=int, nargs="+", default=None, help="override the K grid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1, help="processes (one torch thread each)")
+    p.add_argument("--level", choices=("trial", "episode"), default="trial",
+                   help="trial: one mean trajectory per (omega, trial) as in the thesis; "
+                        "episode: every top-k episode")
+    p.add_argument("--no-final-model", action="store_true",
+                   help="skip training the final IRL-DANN on all data (out/irl_dann.pt)")
+    a = p.parse_args(argv)
+    single_thread()
+    try:
+        ds = load_dataset(a.templates)
+        data = IRLData.from_dataset(ds, a.level)
+    except (DatasetError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    cfg = preset(a.preset, repetitions=a.repetitions, seed=a.seed,
+                 K_grid=tuple(a.K) if a.K else None, level=a.level)
+    synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
+    if synthetic:
+        print("*** SYNTHETIC template data (irl.synthetic): results demonstrate the code only ***")
+    print(f"{len(data)} trajectories, {data.omegas.size} omegas, preset {a.preset}: "
+          f"{cfg.repetitions} repetitions, K in {list(cfg.K_grid)}")
+    t0 = time.perf_counter()
+    result = run_study(data, cfg, workers=a.workers, progress=lambda s: print(s, flush=True))
+    extra = {"templates": str(a.templates), "preset": a.preset,
+             "study_wall_s": time.perf_counter() - t0,
+             "template_manifest_config": ds.manifest.get("config", {}),
+             "excluded_units": [(u.omega, u.trial) for u in ds.excluded_units]}
+    if not a.no_final_model:
+        model = train_final_dann(data, cfg, result.best_K, seed=a.seed)
+        model.info.update({"templates": str(a.templates), "synthetic": synthetic})
+        extra["final_model"] = str(model.save(a.out / "irl_dann.pt"))
+    m = write_study_outputs(result, a.out, synthetic=synthetic, extra=extra,
+                            templates=ds.templates(return_std=True))
+    print(summary_table(m, synthetic=synthetic))
+    print(f"\nwrote {a.out}/metrics.json, predictions.csv and {len(m['figures'])} figures"
+          + (f"; model {extra['final_model']}" if "final_model" in extra else ""))
+    return 0
+
+
+def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
+    """Estimate omega per trial and per subject from COM CSV files."""
+    from irl._torch import single_thread
+    from irl.human import FatalError, evaluate_subjects, read_truth
+    from irl.study import PRESETS, preset
+
+    p = argparse.ArgumentParser(description=evaluate_human_main.__doc__)
+    p.add_argument("files", nargs="+", type=Path, help="subject CSV files")
+    p.add_argument("--templates", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--model", type=Path, default=None,
+                   help="trained IRL-DANN (.pt, from evaluate_irl.py); default: train one")
+    p.add_argument("--methods", default="tm,dann", help="comma list of tm, dann")
+    p.add_argument("--units", choices=("m", "mm"), default="m", help="unit of com_x/com_y")
+    p.add_argument("--forward-sign", type=int, choices=(1, -1), default=1,
+                   help="-1 if the files' +x points backward")
+    p.add_argument("--truth", type=Path, default=None,
+                   help="CSV subject,omega of known omegas (demo subjects)")
+    p.add_argument("--augment", type=int, default=100,
+                   help="CNMP trajectories per omega when training IRL-DANN here")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
+                   help="training budgets when training IRL-DANN here")
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    single_thread()
+    methods = [m.strip() for m in a.methods.split(",") if m.strip()]
+    try:
+        truth = read_truth(a.truth) if a.truth else None
+        res = evaluate_subjects(
+            a.files, a.templates, a.out, model_path=a.model, methods=methods, units=a.units,
+            forward_sign=a.forward_sign, truth=truth, augment_K=a.augment,
+            config=preset(a.preset), seed=a.seed,
+        )
+    except FatalError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    n_ok = len({r["file"] for r in res.per_trial})
+    print(f"{n_ok} file(s) evaluated, {len(res.failed)} failed")
+    if res.outputs:
+        print("wrote " + ", ".join(str(v) for v in res.outputs.values()))
+    return res.exit_code
+
+
+def bench_main(argv: Sequence[str] | None = None) -> int:
+    """Wall times: IRL-TM on 10,000 trajectories, one IRL-DANN repetition, one CNMP."""
+    import tempfile
+
+    from comtraj import load_dataset
+    from irl._torch import single_thread
+    from irl.cnmp import CNMP
+    from irl.data import IRLData
+    from irl.study import THESIS_K_GRID, StudyConfig, preset, run_repetition
+    from irl.synthetic import make_synthetic_dataset
+    from irl.tm import TemplateMatcher
+
+    p = argparse.ArgumentParser(description=bench_main.__doc__)
+    p.add_argument("--templates", type=Path, default=None,
+                   help="template dataset (default: a SYNTHETIC one, 11 omegas x 20 trials)")
+    p.add_argument("--n", type=int, default=10_000)
+    a = p.parse_args(argv)
+    single_thread()
+    if a.templates is None:
+        tmp = tempfile.mkdtemp(prefix="bench_irl_")
+        make_synthetic_dataset(tmp)
+        a.templates = Path(tmp)
+        print(f"(SYNTHETIC templates in {tmp})")
+    data = IRLData.from_dataset(load_dataset(a.templates))
+    rng = np.random.default_rng(0)
+    Xq = data.X[rng.integers(0, len(data), a.n)] + rng.normal(0, 0.01, (a.n, data.n_points))
+    tm = TemplateMatcher().fit(data)
+    t = time.perf_counter()
+    tm.predict(Xq)
+    t_tm = time.perf_counter() - t
+
+    cfg = preset("thesis")
+    t = time.perf_counter()
+    CNMP(cfg.cnmp).fit(data.X[data.omega == data.omegas[0]])
+    t_cnmp = time.perf_counter() - t
+
+    from irl.dann import DANN
+
+    Xa = np.concatenate([data.X] + [data.X] * 25)[: len(data) + 500 * data.omegas.size]
+    wa = np.concatenate([data.omega] * 26)[: Xa.shape[0]]
+    t = time.perf_counter()
+    DANN(cfg.dann).fit(Xa, wa)
+    t_dann = time.perf_counter() - t
+
+    one = StudyConfig(repetitions=1, K_grid=(500,), cnmp=cfg.cnmp, dann=cfg.dann)
+    t = time.perf_counter()
+    run_repetition(data.X, data.omega, one, 0)
+    t_rep = time.perf_counter() - t
+
+    print(f"{'item':<58}{'wall s':>9}{'target':>10}")
+    print(f"{'IRL-TM predict, ' + str(a.n) + ' trajectories':<58}{t_tm:>9.3f}{'< 1 s':>10}")
+    print(f"{'IRL-DANN training (one K, ' + str(Xa.shape[0]) + ' trajectories, thesis budget)':<58}"
+          f"{t_dann:>9.2f}{'< 30 s':>10}")
+    print(f"{'CNMP training, one omega (thesis budget)':<58}{t_cnmp:>9.2f}{'-':>10}")
+    print(f"{'study repetition, one K (split+TM+11 CNMP+DANN)':<58}{t_rep:>9.2f}{'-':>10}")
+    n_K = len(THESIS_K_GRID)
+    est = 50 * (t_rep - t_dann + n_K * t_dann)
+    print(f"estimated thesis preset (50 repetitions x {n_K} K, 1 worker): {est / 60:.0f} min")
+    return 0

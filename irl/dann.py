@@ -1,0 +1,187 @@
+"""IRL-DANN: an MLP from a resampled trajectory to omega (thesis section 5.8).
+
+Architecture (thesis): 60 inputs -> 5 hidden layers of 128 units with LeakyReLU -> 1 output.
+Inputs are standardised per point with the training set's mean and std (std floored at 1e-3;
+the endpoints are always 0). Training: MSE loss, Adam, mini-batches, a fixed number of steps with
+a cosine learning-rate decay to 10 % (the thesis gives no training schedule).
+
+Output bounded to [0, 1]: ``output="clamp"`` (default) trains the linear output unbounded with
+MSE and clamps it to [0, 1] whenever the model predicts (so exact 0 and 1 are reachable and the
+labels 0 and 1 are not pulled inward); ``output="sigmoid"`` passes it through a sigmoid instead.
+
+Saved as two files: ``PATH`` (torch state dict) and ``PATH.json`` (config, normalisation, info).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from comtraj import TemplateDataset
+from irl._torch import seed_all, to_tensor
+from irl.data import IRLData, as_xy
+
+MODEL_FORMAT = "irl-dann"
+MODEL_VERSION = 1
+
+
+@dataclass(frozen=True)
+class DANNConfig:
+    """IRL-DANN hyper-parameters."""
+
+    n_points: int = 60
+    hidden: int = 128
+    n_hidden: int = 5
+    negative_slope: float = 0.01
+    output: str = "clamp"
+    lr: float = 1e-3
+    batch_size: int = 64
+    n_steps: int = 2000
+    weight_decay: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.output not in ("clamp", "sigmoid"):
+            raise ValueError(f"output must be 'clamp' or 'sigmoid', got {self.output!r}")
+        if min(self.n_points, self.hidden, self.n_hidden, self.batch_size) < 1 or self.n_steps < 0:
+            raise ValueError(f"invalid DANNConfig {self}")
+
+
+def build_mlp(cfg: DANNConfig) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    d = cfg.n_points
+    for _ in range(cfg.n_hidden):
+        layers += [nn.Linear(d, cfg.hidden), nn.LeakyReLU(cfg.negative_slope)]
+        d = cfg.hidden
+    layers.append(nn.Linear(d, 1))
+    return nn.Sequential(*layers)
+
+
+@dataclass(eq=False)
+class DANN:
+    """IRL-DANN estimator: ``fit(X, omega)``, ``predict(X)``, ``save(path)``, ``load(path)``."""
+
+    config: DANNConfig = field(default_factory=DANNConfig)
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.net = build_mlp(self.config)
+        self.x_mean = np.zeros(self.config.n_points)
+        self.x_std = np.ones(self.config.n_points)
+        self.fitted = False
+        self.losses: list[float] = []
+
+    def _bound(self, raw: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(raw) if self.config.output == "sigmoid" else raw
+
+    def fit(
+        self,
+        data: IRLData | TemplateDataset | np.ndarray,
+        omega: np.ndarray | None = None,
+    ) -> DANN:
+        """Train on trajectories ``X (n, n_points)`` with labels ``omega (n,)``."""
+        X, om = as_xy(data, omega)
+        cfg = self.config
+        if X.shape[1] != cfg.n_points:
+            raise ValueError(f"X has {X.shape[1]} points, config.n_points = {cfg.n_points}")
+        g = seed_all(cfg.seed)
+        self.net = build_mlp(cfg)
+        self.x_mean = X.mean(axis=0)
+        self.x_std = np.maximum(X.std(axis=0), 1e-3)
+        Xt = to_tensor((X - self.x_mean) / self.x_std)
+        yt = to_tensor(om)
+        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        def cosine(step: int) -> float:
+            frac = min(step / max(cfg.n_steps, 1), 1.0)
+            return 0.1 + 0.9 * 0.5 * (1.0 + math.cos(math.pi * frac))
+
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, cosine)
+        n = Xt.shape[0]
+        B = min(cfg.batch_size, n)
+        self.net.train()
+        self.losses = []
+        for _ in range(cfg.n_steps):
+            idx = torch.randint(0, n, (B,), generator=g)
+            pred = self._bound(self.net(Xt[idx]).squeeze(-1))
+            loss = ((pred - yt[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            self.losses.append(loss.item())
+        self.net.eval()
+        self.fitted = True
+        self.info = {**self.info, "n_train": int(n)}
+        return self
+
+    @torch.no_grad()
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Estimated omega in [0, 1] of each trajectory ``X (n, n_points)``."""
+        if not self.fitted:
+            raise RuntimeError("DANN is not fitted; call fit() or DANN.load() first")
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        if X.shape[1] != self.config.n_points:
+            raise ValueError(f"expected {self.config.n_points} points, got {X.shape[1]}")
+        raw = self.net(to_tensor((X - self.x_mean) / self.x_std)).squeeze(-1)
+        return self._bound(raw).clamp(0.0, 1.0).double().numpy()
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``path`` (state dict) and ``path.json`` (config, normalisation, info)."""
+        if not self.fitted:
+            raise RuntimeError("cannot save an unfitted DANN")
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save(self.net.state_dict(), path)
+        meta = {
+            "format": MODEL_FORMAT,
+            "version": MODEL_VERSION,
+            "config": asdict(self.config),
+            "x_mean": self.x_mean.tolist(),
+            "x_std": self.x_std.tolist(),
+            "info": self.info,
+            "torch": torch.__version__,
+        }
+        _meta_path(path).write_text(json.dumps(meta, indent=2, default=str) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> DANN:
+        """Load a model written by :meth:`save`; errors name the file."""
+        path = Path(path)
+        mp = _meta_path(path)
+        try:
+            meta = json.loads(mp.read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(
+                f"{mp}: model config missing (expected next to {path})"
+            ) from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{mp}: not a valid model config ({exc})") from exc
+        if meta.get("format") != MODEL_FORMAT or meta.get("version") != MODEL_VERSION:
+            raise ValueError(
+                f"{mp}: format {meta.get('format')!r} version {meta.get('version')!r}, expected "
+                f"{MODEL_FORMAT!r} version {MODEL_VERSION}"
+            )
+        model = cls(DANNConfig(**meta["config"]), info=dict(meta.get("info") or {}))
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+            model.net.load_state_dict(state)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{path}: model weights missing") from None
+        except (RuntimeError, OSError, ValueError) as exc:
+            raise ValueError(f"{path}: cannot load model weights ({exc})") from exc
+        model.net.eval()
+        model.x_mean = np.asarray(meta["x_mean"], dtype=np.float64)
+        model.x_std = np.asarray(meta["x_std"], dtype=np.float64)
+        model.fitted = True
+        return model
+
+
+def _meta_path(path: Path) -> Path:
+    return path.with_name(path.name + ".json")

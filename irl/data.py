@@ -1,0 +1,126 @@
+"""Training/evaluation data for the IRL estimators: resampled trajectories with omega labels."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from comtraj import TemplateDataset
+
+
+@dataclass(frozen=True, eq=False)
+class IRLData:
+    """Resampled trajectories ``X (n, n_points)`` with labels ``omega (n,)`` and ``trial (n,)``.
+
+    Validates shapes, finiteness and ``0 <= omega <= 1`` on construction.
+    """
+
+    X: np.ndarray
+    omega: np.ndarray
+    trial: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        X = np.array(self.X, dtype=np.float64)
+        om = np.array(self.omega, dtype=np.float64).reshape(-1)
+        if X.ndim != 2:
+            raise ValueError(f"X must be (n, n_points), got shape {X.shape}")
+        if om.shape != (X.shape[0],):
+            raise ValueError(f"omega shape {om.shape} does not match X rows {X.shape[0]}")
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(om))):
+            raise ValueError("X and omega must be finite")
+        if om.size and (om.min() < 0 or om.max() > 1):
+            raise ValueError(f"omega must lie in [0, 1], got range [{om.min()}, {om.max()}]")
+        tr = None
+        if self.trial is not None:
+            tr = np.array(self.trial).reshape(-1)
+            if tr.shape != om.shape:
+                raise ValueError(f"trial shape {tr.shape} != omega shape {om.shape}")
+        for a in (X, om) + ((tr,) if tr is not None else ()):
+            a.setflags(write=False)
+        object.__setattr__(self, "X", X)
+        object.__setattr__(self, "omega", om)
+        object.__setattr__(self, "trial", tr)
+
+    def __len__(self) -> int:
+        return int(self.X.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        return int(self.X.shape[1])
+
+    @property
+    def omegas(self) -> np.ndarray:
+        """Sorted unique labels."""
+        return np.unique(self.omega)
+
+    @classmethod
+    def from_dataset(cls, ds: TemplateDataset, level: str = "trial") -> IRLData:
+        """From a template dataset: ``level="trial"`` (one mean trajectory per (omega, trial),
+        the thesis's unit of data) or ``"episode"`` (the top-k episodes individually)."""
+        if level == "trial":
+            X, om, tr = ds.trial_trajectories()
+        elif level == "episode":
+            X, om, tr = ds.episode_trajectories()
+        else:
+            raise ValueError(f"level must be 'trial' or 'episode', got {level!r}")
+        if X.shape[0] == 0:
+            raise ValueError(f"{ds.root}: the template dataset has no usable units")
+        return cls(X, om, tr)
+
+    def take(self, index: np.ndarray) -> IRLData:
+        """Rows ``index`` as a new :class:`IRLData`."""
+        index = np.asarray(index)
+        return IRLData(
+            self.X[index], self.omega[index], None if self.trial is None else self.trial[index]
+        )
+
+
+def as_xy(data: IRLData | TemplateDataset | np.ndarray, omega: np.ndarray | None = None):
+    """Coerce ``(IRLData | TemplateDataset | X, omega)`` to a pair of float arrays."""
+    if isinstance(data, TemplateDataset):
+        data = IRLData.from_dataset(data)
+    if isinstance(data, IRLData):
+        if omega is not None:
+            raise ValueError("omega must not be given with an IRLData/TemplateDataset")
+        return data.X, data.omega
+    if omega is None:
+        raise ValueError("omega labels are required with an array X")
+    d = IRLData(data, omega)
+    return d.X, d.omega
+
+
+def stratified_split(
+    omega: np.ndarray, test_fraction: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split indices into train/test with ``test_fraction`` of each omega in the test set.
+
+    Per omega with ``m`` samples, ``round(test_fraction * m)`` go to test, but at least one when
+    ``m >= 2`` and never all of them. Returns sorted ``(train_idx, test_idx)``.
+    """
+    if not 0 < test_fraction < 1:
+        raise ValueError(f"test_fraction must be in (0, 1), got {test_fraction}")
+    omega = np.asarray(omega)
+    train, test = [], []
+    for w in np.unique(omega):
+        idx = np.flatnonzero(omega == w)
+        idx = idx[rng.permutation(idx.size)]
+        m = idx.size
+        n_test = int(round(test_fraction * m))
+        n_test = min(max(n_test, 1 if m >= 2 else 0), m - 1)
+        test.append(idx[:n_test])
+        train.append(idx[n_test:])
+    return np.sort(np.concatenate(train)), np.sort(np.concatenate(test))
+
+
+def stratified_folds(omega: np.ndarray, n_folds: int, rng: np.random.Generator) -> np.ndarray:
+    """Fold number (0..n_folds-1) of each sample, dealt round-robin within each omega."""
+    omega = np.asarray(omega)
+    fold = np.empty(omega.size, dtype=np.int64)
+    offset = 0
+    for w in np.unique(omega):
+        idx = np.flatnonzero(omega == w)
+        idx = idx[rng.permutation(idx.size)]
+        fold[idx] = (np.arange(idx.size) + offset) % n_folds
+        offset += idx.size
+    return fold

@@ -1,0 +1,213 @@
+"""Omega estimates for recorded (or demo) subjects from COM CSV files (thesis section 5.9.5).
+
+For each CSV file (schema: :mod:`comtraj.csvio`) every trial is preprocessed as in section 5.5
+and its omega estimated with the chosen methods; per subject the estimates are summarised as mean
+and sample std (ddof=1; 0 for one trial) over trials. Bad files are reported (one line each,
+naming file, row/column and problem) and skipped; the others are still processed.
+
+Outputs in ``out``: ``omega_estimates.csv`` (subject, n_trials, method, omega_mean, omega_std
+[, omega_true]), ``omega_per_trial.csv``, ``omega_table.md`` (like Table 4), and
+``human_<method>.png`` (each subject's trajectories over the template of its estimate, Figures 22
+and 26). Without ``--model`` an IRL-DANN is trained on all templates (+ CNMP augmentation) and
+saved as ``out/irl_dann.pt`` for reuse.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from comtraj import (
+    DatasetError,
+    TrajectoryError,
+    load_dataset,
+    read_csv,
+    resample_x_of_y,
+)
+from irl import plots
+from irl.dann import DANN
+from irl.data import IRLData
+from irl.study import StudyConfig, preset, train_final_dann
+from irl.tm import TemplateMatcher
+
+METHOD_NAMES = {"tm": "IRL-TM", "dann": "IRL-DANN"}
+
+
+class FatalError(RuntimeError):
+    """A problem that stops the whole evaluation (templates or model unusable)."""
+
+
+@dataclass
+class HumanResult:
+    """What :func:`evaluate_subjects` did."""
+
+    failed: list[str] = field(default_factory=list)  # one message per bad file
+    per_trial: list[dict] = field(default_factory=list)
+    per_subject: list[dict] = field(default_factory=list)
+    outputs: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.failed or not self.per_trial else 0
+
+
+def read_truth(path: str | Path) -> dict[str, float]:
+    """``subject,omega`` CSV of known true omegas (demo subjects)."""
+    out = {}
+    with Path(path).open(newline="") as fh:
+        for i, row in enumerate(csv.DictReader(fh), start=2):
+            try:
+                out[row["subject"].strip()] = float(row["omega"])
+            except (KeyError, TypeError, ValueError):
+                raise FatalError(f"{path}: row {i}: need columns subject, omega") from None
+    return out
+
+
+def evaluate_subjects(
+    files: Sequence[str | Path],
+    templates_dir: str | Path,
+    out: str | Path,
+    *,
+    model_path: str | Path | None = None,
+    methods: Sequence[str] = ("tm", "dann"),
+    units: str = "m",
+    forward_sign: int = 1,
+    truth: dict[str, float] | None = None,
+    augment_K: int = 100,
+    config: StudyConfig | None = None,
+    seed: int = 0,
+    log: Callable[[str], None] = print,
+    err: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
+) -> HumanResult:
+    """Estimate omega for every trial and subject in ``files``; see the module docstring."""
+    for m in methods:
+        if m not in METHOD_NAMES:
+            raise FatalError(f"unknown method {m!r}; choose from {sorted(METHOD_NAMES)}")
+    out = Path(out)
+    res = HumanResult()
+    try:
+        ds = load_dataset(templates_dir)
+        data = IRLData.from_dataset(ds)
+    except (DatasetError, ValueError) as exc:
+        raise FatalError(str(exc)) from exc
+    synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
+    if synthetic:
+        log("*** templates are SYNTHETIC (irl.synthetic): estimates are for demonstration only ***")
+
+    # ---- read all files first, keep going past bad ones --------------------------------
+    trials: list[dict] = []
+    for f in files:
+        try:
+            trajs = read_csv(f, units=units, forward_sign=forward_sign)
+            rows = [(t, resample_x_of_y(t, ds.n_points)) for t in trajs]
+        except TrajectoryError as exc:
+            res.failed.append(str(exc))
+            err(f"error: {exc}")
+            continue
+        for t, x in rows:
+            trials.append({"file": str(f), "subject": t.subject, "trial": t.trial, "x": x})
+    if not trials:
+        err("error: no usable trajectories; nothing to estimate")
+        return res
+
+    # ---- estimators -----------------------------------------------------------------------
+    cfg = config or preset("fast")
+    predictors = {}
+    if "tm" in methods:
+        tm = TemplateMatcher(cfg.tm).fit(data)
+        log(f"IRL-TM: {len(ds.omegas)} templates, k={tm.k_:g} (cross-validated)")
+        predictors["tm"] = tm.predict
+    if "dann" in methods:
+        if model_path is not None:
+            try:
+                model = DANN.load(model_path)
+            except (FileNotFoundError, ValueError) as exc:
+                raise FatalError(str(exc)) from exc
+            if model.config.n_points != ds.n_points:
+                raise FatalError(f"{model_path}: model expects {model.config.n_points} points, "
+                                 f"templates have {ds.n_points}")
+            log(f"IRL-DANN: loaded {model_path}")
+        else:
+            log(f"IRL-DANN: training on {len(data)} template trajectories + {augment_K} CNMP "
+                "trajectories per omega ...")
+            model = train_final_dann(data, cfg, augment_K, seed=seed)
+            path = model.save(out / "irl_dann.pt")
+            res.outputs["model"] = path
+            log(f"IRL-DANN: saved {path} (reuse with --model)")
+        predictors["dann"] = model.predict
+
+    X = np.stack([t["x"] for t in trials])
+    preds = {m: p(X) for m, p in predictors.items()}
+    for i, t in enumerate(trials):
+        for m in predictors:
+            res.per_trial.append({"subject": t["subject"], "trial": t["trial"], "file": t["file"],
+                                  "method": METHOD_NAMES[m], "omega": float(preds[m][i])})
+
+    subjects = list(dict.fromkeys(t["subject"] for t in trials))
+    plot_items: dict[str, list[dict]] = {m: [] for m in predictors}
+    for s in subjects:
+        idx = [i for i, t in enumerate(trials) if t["subject"] == s]
+        for m in predictors:
+            v = preds[m][idx]
+            row = {"subject": s, "n_trials": len(idx), "method": METHOD_NAMES[m],
+                   "omega_mean": float(v.mean()),
+                   "omega_std": float(v.std(ddof=1)) if v.size > 1 else 0.0}
+            if truth is not None:
+                row["omega_true"] = truth.get(s, float("nan"))
+            res.per_subject.append(row)
+            plot_items[m].append({**row, "X": X[idx]})
+
+    # ---- outputs ----------------------------------------------------------------------------
+    out.mkdir(parents=True, exist_ok=True)
+    cols = ["subject", "n_trials", "method", "omega_mean", "omega_std"]
+    if truth is not None:
+        cols.append("omega_true")
+    res.outputs["estimates"] = _write_rows(out / "omega_estimates.csv", cols, res.per_subject)
+    res.outputs["per_trial"] = _write_rows(out / "omega_per_trial.csv",
+                                           ["subject", "trial", "file", "method", "omega"],
+                                           res.per_trial)
+    table = markdown_table(res.per_subject, [METHOD_NAMES[m] for m in predictors], truth=truth)
+    if synthetic:
+        table = "_Templates: SYNTHETIC data (irl.synthetic)._\n\n" + table
+    (out / "omega_table.md").write_text(table + "\n")
+    res.outputs["table"] = out / "omega_table.md"
+    om, T, S = ds.templates(return_std=True)
+    for m, items in plot_items.items():
+        res.outputs[f"plot_{m}"] = plots.human_over_templates(
+            items, om, T, S, out / f"human_{m}.png", method=METHOD_NAMES[m],
+            synthetic_templates=synthetic)
+    log(table)
+    return res
+
+
+def markdown_table(rows: list[dict], methods: list[str], *, truth=None) -> str:
+    """Table 4 style: one row per subject, ``mean ± std`` per method (+ true omega if known)."""
+    head = ["Subject", "trials"] + [f"ω {m}" for m in methods]
+    if truth is not None:
+        head.append("true ω")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    subjects = list(dict.fromkeys(r["subject"] for r in rows))
+    for s in subjects:
+        rs = {r["method"]: r for r in rows if r["subject"] == s}
+        first = next(iter(rs.values()))
+        cells = [str(s), str(first["n_trials"])]
+        cells += [f"{rs[m]['omega_mean']:.2f} ± {rs[m]['omega_std']:.2f}" for m in methods]
+        if truth is not None:
+            t = truth.get(s)
+            cells.append("?" if t is None else f"{t:.2f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _write_rows(path: Path, cols: list[str], rows: list[dict]) -> Path:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})
+    return path

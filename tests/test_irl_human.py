@@ -1,0 +1,147 @@
+"""evaluate_human: estimates per subject, outputs, and every bad-input case (SYNTHETIC data)."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from comtraj import load_dataset
+from irl import IRLData
+from irl.cli import evaluate_human_main
+from irl.dann import DANN, DANNConfig
+from irl.synthetic import make_synthetic_dataset, write_synthetic_subjects
+
+torch.set_num_threads(1)
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    base = tmp_path_factory.mktemp("human")
+    root = make_synthetic_dataset(base / "tmpl", n_trials=6, n_episodes=3, top_k=2, seed=4)
+    model = DANN(DANNConfig(n_steps=300, hidden=64)).fit(IRLData.from_dataset(load_dataset(root)))
+    model_path = model.save(base / "model.pt")
+    subjects = write_synthetic_subjects(base / "subj", {"s_low": 0.1, "s_high": 0.9}, n_trials=3)
+    return root, model_path, subjects, base
+
+
+GOOD = "time,com_x,com_y\n" + "\n".join(
+    f"{i * 0.01},{0.05 * np.sin(i / 10):.4f},{0.6 + 0.015 * i:.4f}" for i in range(30)
+)
+ROWS = GOOD.split("\n")
+
+
+def _with(i, text):
+    r = list(ROWS)
+    r[i] = text
+    return "\n".join(r)
+
+
+BAD = {
+    "empty": ("", "empty file"),
+    "missing_column": (GOOD.replace("com_y", "height", 1), "row 1: missing column 'com_y'"),
+    "non_numeric": (_with(5, "0.04,x1,0.66"), "row 6: column com_x: non-numeric value 'x1'"),
+    "nan": (_with(3, "0.02,nan,0.63"), "row 4: column com_x: non-finite"),
+    "inf": (_with(3, "0.02,0.0,inf"), "row 4: column com_y: non-finite"),
+    "too_few": ("\n".join(ROWS[:5]), "too few samples: 4"),
+    "time_not_increasing": (_with(10, "0.01,0.0,0.75"), "row 11: time not strictly increasing"),
+    "never_rises": ("time,com_x,com_y\n" + "\n".join(f"{i * 0.01},0,0.9" for i in range(30)),
+                    "never rises"),
+}
+
+
+def test_estimates_with_saved_model(setup, tmp_path, capsys):
+    root, model_path, subjects, base = setup
+    rc = evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+                              str(tmp_path), "--truth", str(base / "subj" / "truth.csv"),
+                              *map(str, subjects)])
+    assert rc == 0
+    rows = list(csv.DictReader((tmp_path / "omega_estimates.csv").open()))
+    assert [r["method"] for r in rows] == ["IRL-TM", "IRL-DANN"] * 2
+    assert {r["subject"] for r in rows} == {"s_low", "s_high"}
+    assert all(r["n_trials"] == "3" for r in rows)
+    est = {(r["subject"], r["method"]): float(r["omega_mean"]) for r in rows}
+    for m in ("IRL-TM", "IRL-DANN"):
+        assert est[("s_low", m)] < est[("s_high", m)]
+    assert "true ω" in (tmp_path / "omega_table.md").read_text()
+    assert (tmp_path / "human_tm.png").is_file() and (tmp_path / "human_dann.png").is_file()
+    assert len(list(csv.DictReader((tmp_path / "omega_per_trial.csv").open()))) == 12
+
+
+def test_trains_and_saves_model_without_model_arg(setup, tmp_path):
+    root, _, subjects, _ = setup
+    rc = evaluate_human_main(["--templates", str(root), "--out", str(tmp_path), "--preset",
+                              "smoke", "--augment", "5", str(subjects[0])])
+    assert rc == 0 and (tmp_path / "irl_dann.pt").is_file()
+    assert DANN.load(tmp_path / "irl_dann.pt").info["K"] == 5
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_each_bad_file_reported_others_still_processed(setup, tmp_path, capsys, case):
+    root, model_path, subjects, _ = setup
+    text, expected = BAD[case]
+    bad = tmp_path / f"{case}.csv"
+    bad.write_text(text)
+    rc = evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--methods",
+                              "tm,dann", "--out", str(tmp_path / "o"), str(subjects[0]), str(bad),
+                              str(subjects[1])])
+    err = capsys.readouterr().err
+    assert rc == 1
+    lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and str(bad) in lines[0] and expected in lines[0], err
+    rows = list(csv.DictReader((tmp_path / "o" / "omega_estimates.csv").open()))
+    assert {r["subject"] for r in rows} == {"s_low", "s_high"}
+
+
+def test_script_subprocess_several_bad_files(setup, tmp_path):
+    root, model_path, subjects, _ = setup
+    bads = []
+    for case in ("empty", "nan", "never_rises"):
+        p = tmp_path / f"{case}.csv"
+        p.write_text(BAD[case][0])
+        bads.append(str(p))
+    cmd = [sys.executable, "scripts/evaluate_human.py", "--templates", str(root), "--model",
+           str(model_path), "--out", str(tmp_path / "o"), *bads, str(subjects[0])]
+    p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1
+    errs = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errs) == 3 and all(b in e for b, e in zip(bads, errs, strict=True))
+    assert "1 file(s) evaluated, 3 failed" in p.stdout
+    assert (tmp_path / "o" / "omega_estimates.csv").is_file()
+
+
+def test_all_bad_exits_nonzero_and_fatal_errors(setup, tmp_path, capsys):
+    root, model_path, _, _ = setup
+    bad = tmp_path / "e.csv"
+    bad.write_text("")
+    assert evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+                                str(tmp_path / "o"), str(bad)]) == 1
+    assert evaluate_human_main(["--templates", str(tmp_path / "none"), "--out", str(tmp_path),
+                                str(bad)]) == 2
+    assert evaluate_human_main(["--templates", str(root), "--model", str(tmp_path / "m.pt"),
+                                "--out", str(tmp_path), str(bad)]) in (1, 2)
+    assert "error:" in capsys.readouterr().err
+
+
+def test_units_and_forward_sign(setup, tmp_path):
+    root, model_path, subjects, _ = setup
+    mm = tmp_path / "mm.csv"
+    with open(subjects[0]) as fh, mm.open("w") as out:
+        r = csv.DictReader(fh)
+        out.write("subject,trial,time,com_x,com_y\n")
+        for row in r:
+            out.write(f"{row['subject']},{row['trial']},{row['time']},"
+                      f"{-1000 * float(row['com_x'])},{1000 * float(row['com_y'])}\n")
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+                                str(a), str(subjects[0])]) == 0
+    assert evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+                                str(b), "--units", "mm", "--forward-sign", "-1", str(mm)]) == 0
+    ra = list(csv.DictReader((a / "omega_estimates.csv").open()))
+    rb = list(csv.DictReader((b / "omega_estimates.csv").open()))
+    for x, y in zip(ra, rb, strict=True):
+        assert float(x["omega_mean"]) == pytest.approx(float(y["omega_mean"]), abs=1e-5)

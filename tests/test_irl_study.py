@@ -1,0 +1,88 @@
+"""Algorithm 5 study, comparison outputs and the evaluate_irl script (tiny budgets, SYNTHETIC)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from comtraj import load_dataset
+from irl import IRLData
+from irl.report import summary_table
+from irl.study import PRESETS, preset, run_repetition, run_study
+from irl.synthetic import make_synthetic_dataset
+
+torch.set_num_threads(1)
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    return make_synthetic_dataset(tmp_path_factory.mktemp("syn"), n_trials=6, n_episodes=3,
+                                  top_k=2, omegas=(0.0, 0.25, 0.5, 0.75, 1.0), seed=2)
+
+
+def test_presets():
+    assert PRESETS["thesis"].repetitions == 50
+    assert PRESETS["thesis"].K_grid == tuple(range(0, 501, 50))
+    assert preset("fast", repetitions=7).repetitions == 7
+    with pytest.raises(ValueError, match="unknown preset"):
+        preset("nope")
+
+
+def test_repetition_shares_test_set_and_is_seeded(root):
+    d = IRLData.from_dataset(load_dataset(root))
+    cfg = preset("smoke")
+    r1 = run_repetition(d.X, d.omega, cfg, 0)
+    r2 = run_repetition(d.X, d.omega, cfg, 0)
+    np.testing.assert_array_equal(r1["dann_pred"], r2["dann_pred"])
+    np.testing.assert_array_equal(r1["tm_pred"], r2["tm_pred"])
+    assert r1["dann_pred"].shape == (len(cfg.K_grid), r1["test_index"].size)
+    assert set(d.omega[r1["test_index"]]) == set(d.omegas)
+    r3 = run_repetition(d.X, d.omega, cfg, 1)
+    assert not np.array_equal(r1["test_index"], r3["test_index"])
+
+
+def test_study_metrics(root):
+    d = IRLData.from_dataset(load_dataset(root))
+    res = run_study(d, preset("smoke"))
+    m = res.metrics()
+    assert m["dann"]["best_K"] in preset("smoke").K_grid
+    assert len(m["tm"]["test_mse_mean_per_k"]) == 9
+    assert set(m["welch"]) == {"squared_errors", "repetition_mse"}
+    w = m["welch"]["squared_errors"]
+    assert 0 <= w["p"] <= 1 and w["df"] > 0
+    po = m["per_omega"]
+    assert po["omega"] == list(d.omegas) and sum(po["n"]) == len(res.pooled()["omega_true"])
+    assert m["tm"]["mse_mean"] < m["baseline_mean_predictor_mse"]
+    assert "IRL-DANN" in summary_table(m)
+
+
+def test_evaluate_irl_script(root, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "scripts/evaluate_irl.py", "--templates", str(root), "--out", str(out),
+           "--preset", "smoke", "--repetitions", "2", "--seed", "3"]
+    p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=240)
+    assert p.returncode == 0, p.stderr
+    assert "SYNTHETIC" in p.stdout and "Welch" in p.stdout
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["repetitions"] == 2 and m["synthetic"] is True and m["config"]["seed"] == 3
+    for key in ("tm", "dann", "per_omega", "welch", "baseline_mean_predictor_mse"):
+        assert key in m
+    assert m["tm"]["chosen_k"] in m["tm"]["k_grid"]
+    for f in m["figures"].values():
+        assert (out / f).stat().st_size > 1000
+    assert {"fig14_tm_mse_vs_k", "fig17_dann_mse_vs_K", "fig19_per_omega_mse",
+            "fig25_error_distribution", "fig21_tm_heatmap", "fig24_dann_heatmap",
+            "fig15_tm_predictions", "fig18_dann_predictions"} <= set(m["figures"])
+    assert (out / "irl_dann.pt").is_file() and (out / "predictions.csv").is_file()
+
+
+def test_evaluate_irl_bad_templates(tmp_path):
+    cmd = [sys.executable, "scripts/evaluate_irl.py", "--templates", str(tmp_path), "--out",
+           str(tmp_path / "o")]
+    p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "manifest.json: missing" in p.stderr
