@@ -6,7 +6,10 @@ What makes it fast and reliable (all recorded in :class:`SolverConfig`):
 - a start curriculum: episodes first start from shallow squats, and the depth grows each time
   the training success rate passes a threshold, until every episode starts from the full squat.
   The reward is untouched, so omega keeps its meaning; evaluation always uses the full squat;
-- a constant reward scale for the critic (it does not change which policy is optimal).
+- a constant reward scale (0.01) seen by PPO only: returns of ~1000 made the value loss swamp
+  the policy gradient under SB3's global gradient-norm clipping (measured: 0 % deterministic
+  success after 2M steps unscaled, 100 % after 1.7M scaled). Scaling by a constant does not
+  change which policy is optimal; learning curves report unscaled returns.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from squatsim.vec_env import SquatVecEnv, make_vec_env
 class SolverConfig:
     """PPO and curriculum settings of one training (defaults: the tuned quick recipe)."""
 
-    total_steps: int = 2_000_000
+    total_steps: int = 1_200_000
     n_envs: int = 64
     n_steps: int = 128
     batch_size: int = 2048
@@ -41,7 +44,7 @@ class SolverConfig:
     ent_coef: float = 0.0
     log_std_init: float = -1.0
     net_arch: tuple[int, ...] = (256, 256)  # actor and critic each (thesis appendix B)
-    reward_scale: float = 1.0
+    reward_scale: float = 0.01
     curriculum_start: float = 0.3  # first maximum start depth (1 = full squat)
     curriculum_step: float = 0.1
     curriculum_threshold: float = 0.5  # training success rate that advances the depth
@@ -96,12 +99,13 @@ class _Curriculum:
         self._apply()
 
     def _apply(self) -> None:
+        full = self.env.batch.start.depth  # depths are fractions of the env's own start squat
         if self.depth >= 1.0 - 1e-9:
             self.depth = 1.0
-            self.env.batch.set_depth_range(1.0, 1.0)
+            self.env.batch.set_depth_range(full, full)
         else:
-            self.env.batch.set_depth_range(max(0.05, self.depth - self.c.curriculum_width),
-                                           self.depth)
+            low = max(0.05, self.depth - self.c.curriculum_width)
+            self.env.batch.set_depth_range(full * low, full * self.depth)
 
     def update(self, success_rate: float) -> None:
         if self.depth < 1.0 and success_rate >= self.c.curriculum_threshold:

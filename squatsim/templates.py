@@ -37,8 +37,8 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "smoke": Preset((0.0, 1.0), 1, SolverConfig(total_steps=8_192, n_envs=16, n_steps=256,
                                                  batch_size=1024, eval_episodes=4)),
-    "quick": Preset(OMEGA_GRID, 1, SolverConfig(total_steps=2_000_000)),
-    "thesis": Preset(OMEGA_GRID, 20, SolverConfig(total_steps=5_000_000)),
+    "quick": Preset(OMEGA_GRID, 2, SolverConfig(total_steps=1_200_000)),
+    "thesis": Preset(OMEGA_GRID, 20, SolverConfig(total_steps=3_000_000)),
 }
 
 
@@ -137,6 +137,19 @@ def _worker_init() -> None:
 
     torch.set_num_threads(1)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """On Linux, end this worker when the parent run dies (no orphaned trainings)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        try:
+            ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
 
 
 def _logger(root: Path) -> logging.Logger:

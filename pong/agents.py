@@ -1,0 +1,88 @@
+"""The four agents of thesis section 4.7 and this project's PPO setup (appendix A)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecEnv
+
+from pong.noise import VecObservationNoise
+from pong.staging import FrameCounter, StageSchedule, VecStagedPerception
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """Which perception an agent trains and is tested with."""
+
+    noisy: bool
+    staged: bool
+
+
+AGENTS: dict[str, AgentSpec] = {
+    "AC": AgentSpec(noisy=False, staged=False),
+    "PDAC": AgentSpec(noisy=False, staged=True),
+    "NAC": AgentSpec(noisy=True, staged=False),
+    "NPDAC": AgentSpec(noisy=True, staged=True),
+}
+
+
+@dataclass(frozen=True)
+class PPOSettings:
+    """PPO hyper-parameters; batched envs, large minibatches and few epochs for speed."""
+
+    n_envs: int = 64
+    n_steps: int = 64
+    batch_size: int = 1024
+    n_epochs: int = 4
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    net_arch: dict = field(default_factory=lambda: {"pi": [128, 128], "vf": [128, 128]})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def with_perception(
+    venv: VecEnv,
+    spec: AgentSpec,
+    *,
+    noise_variance: float,
+    noise_clip: bool,
+    noise_seed: int | None,
+    schedule: StageSchedule,
+    counter: FrameCounter,
+    advance: bool,
+) -> VecEnv:
+    """venv seen through the agent's perception: noise first, then the stage mask (so hidden
+    entries are exactly 0.5 even for the noisy staged agent)."""
+    if spec.noisy:
+        venv = VecObservationNoise(venv, noise_variance, clip=noise_clip, seed=noise_seed)
+    if spec.staged:
+        venv = VecStagedPerception(venv, schedule, counter, advance=advance)
+    return venv
+
+
+def make_ppo(venv: VecEnv, settings: PPOSettings, seed: int | None) -> PPO:
+    """SB3 PPO with actor and critic of 128x128 (appendix A) on CPU."""
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=settings.n_steps,
+        batch_size=settings.batch_size,
+        n_epochs=settings.n_epochs,
+        learning_rate=settings.learning_rate,
+        gamma=settings.gamma,
+        gae_lambda=settings.gae_lambda,
+        clip_range=settings.clip_range,
+        ent_coef=settings.ent_coef,
+        vf_coef=settings.vf_coef,
+        policy_kwargs={"net_arch": dict(settings.net_arch)},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )

@@ -1,0 +1,284 @@
+"""The EPD experiment of thesis section 4.7: presets, run units, parallel execution (local
+processes or Ray), resumable storage of finished runs and the final analysis."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from pong.agents import AGENTS, PPOSettings
+from pong.game import PongParams
+from pong.staging import THESIS_STAGE_FRAMES, StageSchedule
+from pong.training import RunConfig, train_run
+
+BACKENDS = ("local", "ray")
+CONFIG_FILE = "config.json"
+RUNS_DIR = "runs"
+LOG_FILE = "run.log"
+
+
+class ExperimentError(ValueError):
+    """Bad experiment input (reported as a one-line error by the command line)."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Size of an experiment; stage_scale multiplies the thesis stage frames (Table 2)."""
+
+    episodes: int
+    test_every: int
+    test_episodes: int
+    repetitions: int
+    stage_scale: float
+    agents: tuple[str, ...] = tuple(AGENTS)
+
+
+PRESETS: dict[str, Preset] = {
+    "smoke": Preset(
+        episodes=300, test_every=100, test_episodes=10, repetitions=1, stage_scale=0.01
+    ),
+    "quick": Preset(
+        episodes=4000, test_every=100, test_episodes=50, repetitions=5, stage_scale=0.1
+    ),
+    "thesis": Preset(
+        episodes=15_000, test_every=100, test_episodes=50, repetitions=10, stage_scale=1.0
+    ),
+}
+
+
+def experiment_config(preset_name: str, seed: int = 0) -> dict[str, Any]:
+    """The full, JSON-serialisable configuration of an experiment (stored as config.json)."""
+    if preset_name not in PRESETS:
+        raise ExperimentError(f"unknown preset {preset_name!r}; choose one of {', '.join(PRESETS)}")
+    preset = PRESETS[preset_name]
+    schedule = StageSchedule(THESIS_STAGE_FRAMES).scaled(preset.stage_scale)
+    return {
+        "preset": preset_name,
+        "seed": int(seed),
+        **asdict(preset),
+        "stage_frames": list(schedule.boundaries),
+        "ppo": PPOSettings().to_dict(),
+        "env": PongParams().to_dict(),
+    }
+
+
+def run_configs(config: dict[str, Any]) -> list[RunConfig]:
+    """One RunConfig per (agent, repetition); seeds differ by repetition, not by agent, so the
+    agents of one repetition see the same serves and start from the same network weights."""
+    base = RunConfig(
+        agent="AC",
+        rep=0,
+        seed=0,
+        episodes=config["episodes"],
+        test_every=config["test_every"],
+        test_episodes=config["test_episodes"],
+        stage_frames=tuple(config["stage_frames"]),
+        ppo=PPOSettings(**config["ppo"]),
+        env_kwargs={},
+    )
+    return [
+        replace(base, agent=agent, rep=rep, seed=config["seed"] * 1000 + rep)
+        for agent in config["agents"]
+        for rep in range(config["repetitions"])
+    ]
+
+
+def run_name(cfg: RunConfig) -> str:
+    return f"{cfg.agent}_rep{cfg.rep:02d}"
+
+
+def atomic_write(path: Path, data: str | bytes) -> None:
+    """Write text or bytes to path via a temporary file in the same folder and os.replace."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _check_output_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write_probe"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as err:
+        raise ExperimentError(f"output folder {out} is not writable: {err.strerror}") from err
+
+
+def prepare_output(out: Path, config: dict[str, Any]) -> None:
+    """Create out, write config.json, or check that an existing one matches (for resuming)."""
+    _check_output_dir(out)
+    path = out / CONFIG_FILE
+    if path.exists():
+        existing = json.loads(path.read_text())
+        if existing != json.loads(json.dumps(config)):
+            raise ExperimentError(
+                f"{path} holds a different configuration (preset {existing.get('preset')!r}, "
+                f"seed {existing.get('seed')}); use another --out to start a new experiment"
+            )
+    else:
+        atomic_write(path, json.dumps(config, indent=2))
+    (out / RUNS_DIR).mkdir(exist_ok=True)
+
+
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _local_results(cfgs: list[RunConfig], workers: int) -> Iterator[dict[str, Any]]:
+    if workers == 1:
+        for cfg in cfgs:
+            yield train_run(cfg)
+        return
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=get_context("spawn"), initializer=_worker_init
+    ) as pool:
+        futures = [pool.submit(train_run, cfg) for cfg in cfgs]
+        for future in as_completed(futures):
+            yield future.result()
+
+
+def _ray_results(cfgs: list[RunConfig], workers: int, address: str | None) -> Iterator[dict]:
+    import ray
+
+    if not ray.is_initialized():
+        address = address or os.environ.get("RAY_ADDRESS")
+        if address:
+            import pong
+
+            # ship this package to the cluster; its nodes need torch and stable-baselines3
+            ray.init(address=address, log_to_driver=False, runtime_env={"py_modules": [pong]})
+        else:
+            ray.init(num_cpus=workers, log_to_driver=False)
+    remote_run = ray.remote(num_cpus=1)(_ray_train_run)
+    pending = [remote_run.remote(cfg) for cfg in cfgs]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
+def _ray_train_run(cfg: RunConfig) -> dict[str, Any]:
+    _worker_init()
+    return train_run(cfg)
+
+
+def check_backend(backend: str, workers: int) -> None:
+    if backend not in BACKENDS:
+        raise ExperimentError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if not isinstance(workers, int) or workers < 1:
+        raise ExperimentError(f"--workers must be a positive integer, got {workers!r}")
+    if backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError as err:
+            raise ExperimentError(
+                "--backend ray needs the optional dependency ray (pip install ray)"
+            ) from err
+
+
+def _setup_logger(out: Path) -> logging.Logger:
+    logger = logging.getLogger(f"pong.experiment.{out.resolve()}")
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+    if not logger.handlers:
+        handler = logging.FileHandler(out / LOG_FILE)
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        logger.addHandler(handler)
+    return logger
+
+
+def run_experiment(
+    preset: str,
+    out: str | Path,
+    workers: int = 2,
+    backend: str = "local",
+    seed: int = 0,
+    ray_address: str | None = None,
+    analyse: bool = True,
+    progress: bool = True,
+    config_hook: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
+) -> dict[str, Any]:
+    """Run every unfinished (agent, repetition) of a preset into out/runs/, then analyse.
+
+    Finished runs are skipped, so an interrupted experiment resumes where it stopped.
+    ``config_hook`` may edit the configuration (tests use it to shrink a preset).
+    """
+    config = experiment_config(preset, seed)
+    if config_hook is not None:
+        config = config_hook(config)
+    check_backend(backend, workers)
+    out = Path(out)
+    prepare_output(out, config)
+    logger = _setup_logger(out)
+    cfgs = run_configs(config)
+    todo = [c for c in cfgs if not (out / RUNS_DIR / f"{run_name(c)}.json").exists()]
+    logger.info(
+        "preset %s: %d runs, %d finished, %d to do (backend %s, %d workers)",
+        preset,
+        len(cfgs),
+        len(cfgs) - len(todo),
+        len(todo),
+        backend,
+        workers,
+    )
+    start = time.perf_counter()
+    results = (
+        _local_results(todo, workers)
+        if backend == "local"
+        else _ray_results(todo, workers, ray_address)
+    )
+    with tqdm(total=len(todo), desc=f"EPD {preset}", unit="run", disable=not progress) as bar:
+        for result in results:
+            name = f"{result['agent']}_rep{result['rep']:02d}"
+            # the policy first: a run counts as finished once its JSON exists
+            atomic_write(out / RUNS_DIR / f"{name}_policy.zip", result.pop("policy_zip"))
+            atomic_write(out / RUNS_DIR / f"{name}.json", json.dumps(result))
+            logger.info(
+                "finished %s: %d frames, max test reward %.2f, %.1f s",
+                name,
+                result["frames"],
+                result["max_test_reward"],
+                result["wall_s"],
+            )
+            bar.update(1)
+    wall = time.perf_counter() - start
+    logger.info("all runs finished in %.1f s", wall)
+    summary: dict[str, Any] = {"runs": len(cfgs), "ran": len(todo), "wall_s": wall}
+    if analyse:
+        from pong.analysis import analyse_experiment
+
+        summary["analysis"] = analyse_experiment(out)
+        logger.info("analysis written to %s", out)
+    return summary
+
+
+def load_runs(out: str | Path) -> list[dict[str, Any]]:
+    """All finished runs in out/runs/, sorted by agent and repetition."""
+    paths = sorted((Path(out) / RUNS_DIR).glob("*_rep*.json"))
+    runs = [json.loads(p.read_text()) for p in paths]
+    order = {a: i for i, a in enumerate(AGENTS)}
+    return sorted(runs, key=lambda r: (order.get(r["agent"], 99), r["rep"]))
+
+
+def frames_per_second(runs: list[dict[str, Any]]) -> float:
+    """Training frames per wall second over a list of runs (for time estimates)."""
+    return float(np.sum([r["frames"] for r in runs]) / np.sum([r["wall_s"] for r in runs]))

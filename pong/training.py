@@ -1,0 +1,163 @@
+"""One training run (one agent, one repetition): PPO for a budget of episodes counted over all
+envs, with a test of the current policy on a separate env every `test_every` episodes."""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+from pong.agents import AGENTS, PPOSettings, make_ppo, with_perception
+from pong.noise import THESIS_NOISE_VARIANCE
+from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, FrameCounter, StageSchedule
+from pong.vec_env import make_vec_env
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that determines one run; stored with its results."""
+
+    agent: str
+    rep: int
+    seed: int
+    episodes: int = 15_000
+    test_every: int = 100
+    test_episodes: int = 50
+    deterministic_test: bool = False
+    stage_frames: tuple[int, ...] = THESIS_STAGE_FRAMES
+    noise_variance: float = THESIS_NOISE_VARIANCE
+    noise_clip: bool = False
+    ppo: PPOSettings = field(default_factory=PPOSettings)
+    env_kwargs: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> RunConfig:
+        d = dict(d)
+        d["ppo"] = PPOSettings(**d.get("ppo", {}))
+        d["stage_frames"] = tuple(d.get("stage_frames", THESIS_STAGE_FRAMES))
+        return RunConfig(**d)
+
+
+def run_test(model: PPO, venv: VecEnv, deterministic: bool) -> dict[str, Any]:
+    """Play the first episode of every env of venv with the model; summed reward and lengths."""
+    n = venv.num_envs
+    obs = venv.reset()
+    returns, lengths = np.zeros(n), np.zeros(n, dtype=np.int64)
+    running, active = np.zeros(n), np.ones(n, dtype=bool)
+    wins = np.zeros(n, dtype=bool)
+    actions_seen = np.zeros(3, dtype=np.int64)
+    while active.any():
+        actions, _ = model.predict(obs, deterministic=deterministic)
+        actions_seen += np.bincount(actions[active], minlength=3)
+        obs, reward, done, infos = venv.step(actions)
+        running += reward
+        for i in np.flatnonzero(done & active):
+            returns[i], lengths[i] = running[i], infos[i]["frame"]
+            wins[i] = infos[i]["agent_scored"]
+        active &= ~done
+    return {
+        "reward_sum": float(returns.sum()),
+        "mean_length": float(lengths.mean()),
+        "win_rate": float(wins.mean()),
+        "action_counts": actions_seen.tolist(),
+    }
+
+
+class EpisodeBudgetCallback(BaseCallback):
+    """Counts episodes over all envs, tests every `test_every` episodes, stops at the budget."""
+
+    def __init__(self, cfg: RunConfig, test_venv: VecEnv, counter: FrameCounter, staged: bool):
+        super().__init__()
+        self.cfg, self.test_venv, self.counter, self.staged = cfg, test_venv, counter, staged
+        self.schedule = StageSchedule(cfg.stage_frames)
+        self.episode_lengths: list[int] = []
+        self.episode_returns: list[float] = []
+        self.episode_wins: list[bool] = []
+        self.action_counts = np.zeros(3, dtype=np.int64)
+        self.tests: list[dict[str, Any]] = []
+        self._running: np.ndarray | None = None
+
+    def _on_step(self) -> bool:
+        rewards, dones, infos = self.locals["rewards"], self.locals["dones"], self.locals["infos"]
+        if self._running is None:
+            self._running = np.zeros(len(dones))
+        self.action_counts += np.bincount(np.asarray(self.locals["actions"]).ravel(), minlength=3)
+        self._running += rewards
+        for i in np.flatnonzero(dones):
+            if len(self.episode_lengths) >= self.cfg.episodes:
+                break
+            self.episode_lengths.append(int(infos[i]["frame"]))
+            self.episode_returns.append(float(self._running[i]))
+            self.episode_wins.append(bool(infos[i]["agent_scored"]))
+            self._running[i] = 0.0
+            if len(self.episode_lengths) % self.cfg.test_every == 0:
+                self._test()
+        return len(self.episode_lengths) < self.cfg.episodes
+
+    def _test(self) -> None:
+        result = run_test(self.model, self.test_venv, self.cfg.deterministic_test)
+        stage = self.schedule.stage_at(self.counter.frames) if self.staged else N_STAGES
+        result.update(
+            episodes=len(self.episode_lengths), frames=int(self.num_timesteps), stage=stage
+        )
+        self.tests.append(result)
+
+
+def train_run(cfg: RunConfig) -> dict[str, Any]:
+    """Train one agent for cfg.episodes episodes; returns the config, all recorded data and the
+    final policy as SB3 zip bytes (``policy_zip``)."""
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    spec = AGENTS[cfg.agent]
+    schedule = StageSchedule(cfg.stage_frames)
+    counter = FrameCounter()
+    perception = dict(
+        noise_variance=cfg.noise_variance,
+        noise_clip=cfg.noise_clip,
+        schedule=schedule,
+        counter=counter,
+    )
+    train_venv = with_perception(
+        make_vec_env(cfg.ppo.n_envs, seed=cfg.seed, **cfg.env_kwargs),
+        spec,
+        noise_seed=cfg.seed + 1,
+        advance=True,
+        **perception,
+    )
+    test_venv = with_perception(
+        make_vec_env(cfg.test_episodes, seed=cfg.seed + 100_000, **cfg.env_kwargs),
+        spec,
+        noise_seed=cfg.seed + 2,
+        advance=False,
+        **perception,
+    )
+    model = make_ppo(train_venv, cfg.ppo, cfg.seed)
+    callback = EpisodeBudgetCallback(cfg, test_venv, counter, spec.staged)
+    model.learn(total_timesteps=10**12, callback=callback)
+    test_rewards = [t["reward_sum"] for t in callback.tests]
+    policy = io.BytesIO()
+    model.save(policy)
+    return {
+        "config": cfg.to_dict(),
+        "agent": cfg.agent,
+        "rep": cfg.rep,
+        "frames": int(model.num_timesteps),
+        "wall_s": time.perf_counter() - start,
+        "episode_lengths": callback.episode_lengths,
+        "episode_returns": callback.episode_returns,
+        "episode_wins": callback.episode_wins,
+        "action_counts": callback.action_counts.tolist(),
+        "tests": callback.tests,
+        "max_test_reward": max(test_rewards) if test_rewards else float("nan"),
+        "policy_zip": policy.getvalue(),
+    }

@@ -1,0 +1,166 @@
+"""The EPD experiment: smoke preset end to end, resume, outputs, CLI errors, Ray backend."""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pong.experiment import RUNS_DIR, ExperimentError, load_runs, run_experiment
+from pong.staging import StageSchedule
+
+REPO = Path(__file__).resolve().parents[1]
+RESULT_FILES = [
+    "fig6_action_frequencies.png",
+    "fig6_action_frequencies.csv",
+    "fig6_action_frequencies.md",
+    "fig7_length_and_max_reward.png",
+    "fig7_length_and_max_reward.csv",
+    "fig8_AC_vs_PDAC.png",
+    "fig9_NAC_vs_NPDAC.png",
+    "fig8_AC_vs_PDAC.csv",
+    "table3_frames_per_episode.csv",
+    "table3_frames_per_episode.md",
+    "welch_tests.csv",
+    "welch_tests.md",
+    "summary.md",
+]
+
+
+def tiny(config):
+    """Two repetitions of 200 episodes so the Welch tests have numbers."""
+    return {**config, "episodes": 200, "repetitions": 2}
+
+
+@pytest.fixture(scope="module")
+def smoke_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("epd") / "smoke"
+    summary = run_experiment("smoke", out, workers=1, progress=False, config_hook=tiny)
+    return out, summary
+
+
+def test_smoke_writes_runs_config_log_and_results(smoke_out):
+    out, summary = smoke_out
+    assert summary["ran"] == summary["runs"] == 8
+    config = json.loads((out / "config.json").read_text())
+    assert config["preset"] == "smoke" and config["episodes"] == 200
+    runs = load_runs(out)
+    assert sorted({r["agent"] for r in runs}) == ["AC", "NAC", "NPDAC", "PDAC"]
+    for run in runs:
+        assert len(run["episode_lengths"]) == 200  # the budget counts episodes over all envs
+        assert [t["episodes"] for t in run["tests"]] == [100, 200]
+        assert (out / RUNS_DIR / f"{run['agent']}_rep{run['rep']:02d}_policy.zip").exists()
+    for name in RESULT_FILES:
+        assert (out / "results" / name).stat().st_size > 0, name
+    assert "finished AC_rep00" in (out / "run.log").read_text()
+    welch = (out / "results" / "welch_tests.csv").read_text().splitlines()
+    assert len(welch) == 5 and "n/a" not in welch[1]
+
+
+def test_staged_agents_switch_stage_by_global_frames(smoke_out):
+    out, _ = smoke_out
+    config = json.loads((out / "config.json").read_text())
+    schedule = StageSchedule(tuple(config["stage_frames"]))
+    stages = []
+    for run in load_runs(out):
+        for test in run["tests"]:
+            expected = schedule.stage_at(test["frames"]) if "PD" in run["agent"] else 4
+            assert test["stage"] == expected
+            stages.append(test["stage"])
+    assert len(set(stages)) > 1
+
+
+def test_rerun_skips_finished_runs(smoke_out):
+    out, _ = smoke_out
+    path = out / RUNS_DIR / "AC_rep00.json"
+    before = path.stat().st_mtime_ns
+    summary = run_experiment(
+        "smoke", out, workers=1, progress=False, config_hook=tiny, analyse=False
+    )
+    assert summary["ran"] == 0 and path.stat().st_mtime_ns == before
+
+
+def test_resume_runs_only_missing_units(smoke_out, tmp_path):
+    out = tmp_path / "resume"
+    out.mkdir()
+    (out / RUNS_DIR).mkdir()
+    src = smoke_out[0]
+    (out / "config.json").write_text((src / "config.json").read_text())
+    for p in (src / RUNS_DIR).iterdir():
+        if not p.name.startswith("NPDAC_rep01"):
+            (out / RUNS_DIR / p.name).write_bytes(p.read_bytes())
+    summary = run_experiment(
+        "smoke", out, workers=1, progress=False, config_hook=tiny, analyse=False
+    )
+    assert summary["ran"] == 1 and (out / RUNS_DIR / "NPDAC_rep01.json").exists()
+
+
+def test_other_config_in_existing_out_is_refused(smoke_out):
+    with pytest.raises(ExperimentError, match="different configuration"):
+        run_experiment("smoke", smoke_out[0], workers=1, progress=False)
+
+
+def load_script(name):
+    spec = importlib.util.spec_from_file_location(name, REPO / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_script_runs_from_repo_root_and_rejects_unknown_preset(tmp_path):
+    res = subprocess.run(
+        [sys.executable, "scripts/run_epd.py", "--preset", "huge", "--out", str(tmp_path / "o")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "error: unknown preset 'huge'; choose one of smoke, quick, thesis"
+    ]
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--workers", "0"], "--workers must be a positive integer"),
+        (["--workers", "two"], "--workers must be a positive integer"),
+        (["--backend", "slurm"], "unknown backend"),
+        (["--out", "{blocker}/sub"], "not writable"),
+    ],
+)
+def test_cli_bad_input_gives_one_line_error_before_work(tmp_path, capsys, args, message):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    args = [a.format(blocker=blocker) for a in args]
+    if "--out" not in args:
+        args += ["--out", str(tmp_path / "o")]
+    rc = load_script("run_epd").main(args)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1
+    assert lines[0].startswith("error:") and message in lines[0]
+    assert not (tmp_path / "o" / RUNS_DIR).exists()
+
+
+@pytest.mark.slow
+def test_ray_backend_runs_the_smoke_units(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": str(REPO)}},
+    )
+    try:
+        summary = run_experiment(
+            "smoke", tmp_path / "ray", workers=2, backend="ray", progress=False, analyse=False
+        )
+    finally:
+        ray.shutdown()
+    assert summary["ran"] == 4 and len(load_runs(tmp_path / "ray")) == 4
+    assert os.path.exists(tmp_path / "ray" / "run.log")

@@ -1,0 +1,64 @@
+"""The PPO solver learns (real training on a small budget) and records what it did."""
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+from squatsim.solver import SolverConfig, evaluate_policy, train_policy, write_learning_curve
+from squatsim.vec_env import make_vec_env
+
+# half the full squat: the COM starts at 94.5 % of standing height, so standing needs a real rise
+SMALL = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5, eval_episodes=20,
+             env_kwargs={"start_depth": 0.5, "time_limit": 3.0})
+
+
+@pytest.mark.slow
+def test_ppo_learns_to_stand_from_a_shallow_squat(tmp_path):
+    config = SolverConfig(total_steps=120_000, **SMALL)
+    model, result = train_policy(0.5, 0, config, save_path=tmp_path / "policy.zip")
+    untrained = PPO("MlpPolicy", make_vec_env(2, seed=0, omega=0.5), seed=0, device="cpu",
+                    policy_kwargs=dict(log_std_init=-1.0))
+    base = evaluate_policy(untrained, 0.5, 20, seed=10_000, env_kwargs=config.env_kwargs)
+    base_rate = np.mean([e.success for e in base])
+    assert base_rate <= 0.2  # the untrained policy falls
+    assert result.success_rate >= 0.8
+    assert result.learning_curve[-1]["start_depth"] == 1.0  # the curriculum reached the full start
+    assert (tmp_path / "policy.zip").exists()
+    # evaluation episodes are full records from the start pose to the end
+    ep = result.episodes[0]
+    assert ep.time[0] == 0 and len(ep.time) == len(ep.com_x) == len(ep.torque)
+    assert ep.success == (ep.termination_reason == "success")
+    path = write_learning_curve(tmp_path / "curve.csv", result.learning_curve)
+    assert path.read_text().splitlines()[0].startswith("steps,wall_time,episodes")
+
+
+def test_curriculum_advances_the_start_depth():
+    config = SolverConfig(total_steps=4096, n_envs=16, n_steps=128, batch_size=512,
+                          curriculum_start=0.1, curriculum_threshold=0.0, eval_episodes=2)
+    _, result = train_policy(0.5, 0, config)
+    depths = [c["start_depth"] for c in result.learning_curve]
+    assert depths[0] == pytest.approx(0.1) and depths[-1] > depths[0]
+
+
+def test_evaluation_is_seeded_and_matches_the_single_env():
+    from squatsim.envs.squat_to_stand import SquatToStandEnv
+
+    model = PPO("MlpPolicy", make_vec_env(2, seed=0, omega=0.3), seed=1, device="cpu")
+    a = evaluate_policy(model, 0.3, 3, seed=5)
+    b = evaluate_policy(model, 0.3, 3, seed=5)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.com_x, y.com_x)
+    env = SquatToStandEnv(omega=0.3)
+    obs, _ = env.reset(seed=6)
+    xs, done = [], False
+    while not done:
+        obs, _, done, _, info = env.step(model.predict(obs, deterministic=True)[0])
+        xs.append(info["com"][0])
+    np.testing.assert_allclose(a[1].com_x[1:], xs, atol=1e-6)
+
+
+def test_bad_solver_options():
+    with pytest.raises(ValueError, match="omega to train_policy"):
+        SolverConfig(env_kwargs={"omega": 0.2})
+    with pytest.raises(ValueError, match="curriculum_start"):
+        SolverConfig(curriculum_start=0.0)
