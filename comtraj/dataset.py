@@ -76,6 +76,7 @@ class Episode:
         episode_return: undiscounted return of the episode.
         success: whether the episode ended in the success condition.
         seed: the episode's reset seed.
+        termination_reason: why it ended (e.g. "success", "joint_limit"); "" if unknown.
     """
 
     time: np.ndarray
@@ -85,6 +86,7 @@ class Episode:
     episode_return: float
     success: bool
     seed: int = -1
+    termination_reason: str = ""
 
     def __post_init__(self) -> None:
         for name in ("time", "com_x", "com_y", "torque"):
@@ -106,6 +108,7 @@ class Episode:
         object.__setattr__(self, "episode_return", float(self.episode_return))
         object.__setattr__(self, "success", bool(self.success))
         object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "termination_reason", str(self.termination_reason))
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -298,6 +301,7 @@ def write_unit(
             episode_return=np.asarray([e.episode_return for e in eps], dtype=np.float64),
             success=np.asarray([e.success for e in eps], dtype=bool),
             seed=np.asarray([e.seed for e in eps], dtype=np.int64),
+            termination_reason=np.asarray([e.termination_reason for e in eps], dtype=str),
         )
         np.savez(tmp / "processed.npz", **processed)
         n_success = int(sum(e.success for e in eps))
@@ -381,6 +385,8 @@ class TemplateUnit:
                 episode_return=float(d["episode_return"][i]),
                 success=bool(d["success"][i]),
                 seed=int(d["seed"][i]),
+                termination_reason=str(d["termination_reason"][i])
+                if "termination_reason" in d else "",
             )
             for i in range(off.size - 1)
         ]

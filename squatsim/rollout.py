@@ -3,33 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from comtraj import Episode
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 
 Policy = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """One episode: COM path (m, relative to the MTP joint), torques (N m), outcome."""
-
-    time: np.ndarray
-    com_x: np.ndarray
-    com_y: np.ndarray
-    torque: np.ndarray
-    episode_return: float
-    success: bool
-    termination_reason: str
-    seed: int | None
-
-    def __post_init__(self) -> None:
-        n = len(self.time)
-        if not (len(self.com_x) == len(self.com_y) == n and self.torque.shape == (n, 3)):
-            raise ValueError("EpisodeRecord: time, com_x, com_y and torque must have equal length")
 
 
 def zero_policy(obs: np.ndarray) -> np.ndarray:
@@ -62,7 +43,7 @@ def run_episode(
     policy: Policy,
     seed: int | None = None,
     frame_callback: Callable[[np.ndarray], None] | None = None,
-) -> EpisodeRecord:
+) -> Episode:
     """Play one episode; pass ``frame_callback`` to receive rendered frames (render_mode set)."""
     obs, info = env.reset(seed=seed)
     times, xs, ys, torques = [0.0], [info["com"][0]], [info["com"][1]], [np.zeros(3)]
@@ -78,10 +59,10 @@ def run_episode(
         torques.append(info["torque"])
         if frame_callback is not None:
             frame_callback(env.render())
-    return EpisodeRecord(
+    return Episode(
         time=np.array(times), com_x=np.array(xs), com_y=np.array(ys), torque=np.array(torques),
         episode_return=float(total), success=bool(info["success"]),
-        termination_reason=str(info["termination_reason"]), seed=seed,
+        termination_reason=str(info["termination_reason"]), seed=-1 if seed is None else seed,
     )
 
 
@@ -101,7 +82,7 @@ def write_mp4(frames: list[np.ndarray], path: str | Path, fps: int) -> Path:
 def render_episode(
     env_kwargs: dict, policy: Policy, path: str | Path, seed: int | None = 0,
     width: int = 480, height: int = 480,
-) -> tuple[Path, EpisodeRecord, int]:
+) -> tuple[Path, Episode, int]:
     """Play one episode offscreen and write it as MP4; returns (path, record, frame count)."""
     env = SquatToStandEnv(**env_kwargs, render_mode="rgb_array", width=width, height=height)
     frames: list[np.ndarray] = []
@@ -114,7 +95,7 @@ def render_episode(
 
 def simulate(
     n_episodes: int, policy: Policy, env_kwargs: dict | None = None, seed: int = 0
-) -> list[EpisodeRecord]:
+) -> list[Episode]:
     """``n_episodes`` headless episodes with seeds ``seed, seed + 1, ...``."""
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
@@ -122,7 +103,7 @@ def simulate(
     return [run_episode(env, policy, seed=seed + k) for k in range(n_episodes)]
 
 
-def to_trajectories(records: list[EpisodeRecord], subject: str | None = None) -> list:
+def to_trajectories(records: list[Episode], subject: str | None = None) -> list:
     """COM paths of episodes as :class:`comtraj.ComTrajectory` (trial = episode number, from 1).
 
     Validation is relaxed (a falling episode does not rise): these are raw simulator output.

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from comtraj import Episode
 from squatsim.batch import SquatBatch
-from squatsim.rollout import EpisodeRecord
 from squatsim.task import RUNNING, TERMINATION_REASONS
 from squatsim.vec_env import SquatVecEnv, make_vec_env
 
@@ -50,6 +50,7 @@ class SolverConfig:
     curriculum_threshold: float = 0.5  # training success rate that advances the depth
     curriculum_width: float = 0.3  # depths drawn from [max - width, max]
     eval_episodes: int = 20
+    eval_deterministic: bool = False  # evaluate the stochastic policy PPO learned (see docs)
     env_kwargs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -76,14 +77,17 @@ class SolverConfig:
 
 @dataclass(frozen=True)
 class TrainingResult:
-    """Outcome of one training: evaluation episodes (full squat), curve, wall time."""
+    """Outcome of one training: evaluation episodes (full squat), curve, wall time, and the
+    success rate of the other action mode (deterministic if episodes are stochastic, and vice
+    versa) for the record."""
 
     omega: float
     seed: int
-    episodes: list[EpisodeRecord]
+    episodes: list[Episode]
     learning_curve: list[dict]
     wall_time: float
     steps: int
+    other_mode_success_rate: float = float("nan")
 
     @property
     def success_rate(self) -> float:
@@ -188,15 +192,26 @@ def train_policy(
         Path(save_path).parent.mkdir(parents=True, exist_ok=True)
         model.save(save_path)
     episodes = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
-                               env_kwargs=config.env_kwargs)
-    return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps))
+                               env_kwargs=config.env_kwargs,
+                               deterministic=config.eval_deterministic)
+    other = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
+                            env_kwargs=config.env_kwargs,
+                            deterministic=not config.eval_deterministic)
+    return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps),
+                                 float(np.mean([e.success for e in other])))
 
 
 def evaluate_policy(
     model, omega: float, n_episodes: int, seed: int, env_kwargs: dict | None = None,
     deterministic: bool = True,
-) -> list[EpisodeRecord]:
-    """Run ``n_episodes`` full-squat episodes in one batch (seeds ``seed + i``) and record them."""
+) -> list[Episode]:
+    """Run ``n_episodes`` full-squat episodes in one batch (seeds ``seed + i``) and record them.
+
+    Stochastic actions are drawn from torch's generator, seeded with ``seed`` here.
+    """
+    import torch
+
+    torch.manual_seed(seed)
     template = SquatVecEnv(1, omega=omega, **(env_kwargs or {}))
     t = template.batch
     batch = SquatBatch(n_episodes, t.task.config, t.start, t.body, frame_skip=t.sim.frame_skip,
@@ -230,7 +245,7 @@ def evaluate_policy(
     for i in range(n_episodes):
         length = int(np.argmax(codes_arr[:, i] != RUNNING)) + 1
         sl = slice(0, length + 1)
-        records.append(EpisodeRecord(
+        records.append(Episode(
             time=np.array(times)[sl, i], com_x=np.nan_to_num(np.array(xs)[sl, i]),
             com_y=np.nan_to_num(np.array(ys)[sl, i]), torque=np.array(torques)[sl, i],
             episode_return=float(np.array(rewards)[:length, i].sum()),

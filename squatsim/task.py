@@ -32,7 +32,8 @@ class TaskConfig:
     fail_base: float = -100.0
     fail_height: float = 400.0
     fail_abs_height: bool = True
-    com_x_scale: float | None = None  # metres; None = the body's foot length
+    com_x_scale: float | None = None  # metres; None = the body's foot length (0.26 m)
+    effort_scale: float = 1.0  # normalised torque norm (per joint, RMS) that costs 1 per step
     success_height: float = 0.99
     success_speed: float = 0.1
     head_fail_fraction: float = 0.5
@@ -45,6 +46,8 @@ class TaskConfig:
             raise ValueError(f"time_limit must be positive, got {self.time_limit}")
         if self.com_x_scale is not None and not self.com_x_scale > 0:
             raise ValueError(f"com_x_scale must be positive, got {self.com_x_scale}")
+        if not self.effort_scale > 0:
+            raise ValueError(f"effort_scale must be positive, got {self.effort_scale}")
 
 
 class SquatTask:
@@ -76,7 +79,7 @@ class SquatTask:
                   & np.isfinite(com_velocity).all(1))
         com = np.where(finite[:, None], com, 0.0)
         h_hat = com[:, 1] / self.standing_height - 1.0
-        effort = np.linalg.norm(action, axis=1) / np.sqrt(action.shape[1])
+        effort = np.linalg.norm(action, axis=1) / (np.sqrt(action.shape[1]) * c.effort_scale)
         com_x = com[:, 0] / self.com_x_scale
         effort_term = -c.omega * effort
         safety_term = (1.0 - c.omega) * com_x

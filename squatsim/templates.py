@@ -103,7 +103,7 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
     """Train, evaluate and write one unit; returns a summary. Safe to run in a worker process."""
     import mujoco
 
-    from comtraj import Episode, write_unit
+    from comtraj import write_unit
     from squatsim.solver import train_policy, write_learning_curve
 
     root_path = Path(root)
@@ -116,8 +116,7 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
     _, result = train_policy(unit.omega, unit.seed, solver, save_path=pdir / "policy.zip",
                              progress=report)
     write_learning_curve(pdir / "learning_curve.csv", result.learning_curve)
-    episodes = [Episode(e.time, e.com_x, e.com_y, e.torque, e.episode_return, e.success,
-                        e.seed if e.seed is not None else -1) for e in result.episodes]
+    episodes = result.episodes
     reasons: dict[str, int] = {}
     for e in result.episodes:
         reasons[e.termination_reason] = reasons.get(e.termination_reason, 0) + 1
@@ -126,6 +125,8 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
         "learning_curve": str(pdir.relative_to(root_path) / "learning_curve.csv"),
         "wall_time_s": result.wall_time, "steps": result.steps,
         "eval_success_rate": result.success_rate, "eval_termination_reasons": reasons,
+        "eval_deterministic": solver.eval_deterministic,
+        "other_mode_success_rate": result.other_mode_success_rate,
         "mujoco": mujoco.__version__,
     })
     return {"omega": unit.omega, "trial": unit.trial, "success_rate": result.success_rate,

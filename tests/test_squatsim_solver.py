@@ -9,6 +9,7 @@ from squatsim.vec_env import make_vec_env
 
 # half the full squat: the COM starts at 94.5 % of standing height, so standing needs a real rise
 SMALL = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5, eval_episodes=20,
+             eval_deterministic=True,
              env_kwargs={"start_depth": 0.5, "time_limit": 3.0})
 
 

@@ -35,7 +35,7 @@ class SquatToStandEnv(gym.Env):
     | case      | reward                                  | info key          |
     |-----------|-----------------------------------------|-------------------|
     | running   | ``h_hat``                               | reward_height     |
-    |           | ``- omega * |a|_2 / sqrt(3)``           | reward_effort     |
+    |           | ``- omega * |a|_2 / sqrt(3) / effort_scale`` | reward_effort |
     |           | ``+ (1 - omega) * COM_x / com_x_scale`` | reward_safety     |
     | success   | ``success_reward`` (1000)               | reward_terminal   |
     | failure   | ``fail_base - fail_height * |h_hat|``   | reward_terminal   |
@@ -56,7 +56,9 @@ class SquatToStandEnv(gym.Env):
     | reset_noise_scale   | 0.01             | uniform noise on start angles and velocities   |
     | start_depth         | 1.0              | fraction of the full squat (curricula)         |
     | start_knee, start_hip | 115, 110 deg   | full-squat flexion (rad)                       |
-    | success_reward, fail_base, fail_height, fail_abs_height, com_x_scale | see TaskConfig |
+    | com_x_scale         | foot length      | metres of COM_x worth 1 in the cost            |
+    | effort_scale        | 1.0              | normalised torque norm worth 1 in the cost     |
+    | success_reward, fail_base, fail_height, fail_abs_height | 1000, -100, 400, True | TaskConfig |
     | joint_damping       | 0.0              | passive joint damping (N m s/rad)              |
     | render_mode         | None             | ``"rgb_array"`` for side-view frames            |
     | width, height       | 480, 480         | frame size in pixels                           |
@@ -85,6 +87,7 @@ class SquatToStandEnv(gym.Env):
         fail_height: float = 400.0,
         fail_abs_height: bool = True,
         com_x_scale: float | None = None,
+        effort_scale: float = 1.0,
         joint_damping: float = 0.0,
         render_mode: str | None = None,
         width: int = 480,
@@ -95,6 +98,7 @@ class SquatToStandEnv(gym.Env):
         self.task_config = TaskConfig(
             omega=omega, success_reward=success_reward, fail_base=fail_base,
             fail_height=fail_height, fail_abs_height=fail_abs_height, com_x_scale=com_x_scale,
+            effort_scale=effort_scale,
             time_limit=time_limit,
         )
         start = StartConfig(depth=start_depth, noise_scale=reset_noise_scale,
