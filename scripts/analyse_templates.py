@@ -37,7 +37,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{s.area_mean:9.4f} ± {s.area_sem:<6.4f} "
               f"{s.torque_mean:14.1f} ± {s.torque_sem:<8.1f}")
     rho = result["spearman"]
-    verdict = "holds" if result["passes"] else "does NOT hold"
+    if any(v != v for v in rho.values()):  # NaN: fewer than 3 omegas
+        verdict = "cannot be checked (needs 3 or more omegas)"
+    else:
+        verdict = "holds" if result["passes"] else "does NOT hold"
     print(f"Spearman(area, omega) = {rho['area']:.3f}; Spearman(total torque, omega) = "
           f"{rho['total_torque']:.3f}; validation (both <= {SPEARMAN_BAR}) {verdict}")
     if args.videos:
