@@ -134,6 +134,6 @@ class BatchedSquatSim:
         """Applied joint torques (N m, flexion/forward positive), (n, 3)."""
         return self.data.qfrc_actuator.reshape(self.n, 3).copy()
 
-    def energy(self) -> np.ndarray:
+    def energy(self) -> float:
         """Total mechanical energy of the whole model (J): potential + kinetic."""
         return float(self.data.energy[0] + self.data.energy[1])

@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -266,6 +266,3 @@ def write_learning_curve(path: str | Path, curve: list[dict]) -> Path:
         writer.writerows(curve)
     return path
 
-
-def with_steps(config: SolverConfig, steps: int) -> SolverConfig:
-    return replace(config, total_steps=int(steps))

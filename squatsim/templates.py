@@ -82,17 +82,18 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
         raise OptionError(f"--out: {out} is not writable ({err.strerror or err})") from err
 
 
-def run_config(preset: str, omegas, trials, steps, seed) -> tuple[tuple[float, ...], int,
-                                                                   SolverConfig]:
+def run_config(preset: str, omegas, trials, steps) -> tuple[tuple[float, ...], int,
+                                                             SolverConfig]:
     """Resolve a preset and overrides into (omegas, trials, solver config)."""
     if preset not in PRESETS:
         raise OptionError(f"--preset: unknown preset {preset!r} (choose from "
                           f"{', '.join(PRESETS)})")
     p = PRESETS[preset]
-    solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
     if steps is not None and steps < 1:
         raise OptionError(f"--steps: must be >= 1, got {steps}")
-    return tuple(omegas) if omegas is not None else p.omegas, trials or p.trials, solver
+    solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
+    return (tuple(omegas) if omegas is not None else p.omegas,
+            p.trials if trials is None else trials, solver)
 
 
 def policy_dir(root: Path, unit: Unit) -> Path:
@@ -223,7 +224,7 @@ def generate_templates(
     from comtraj import unit_exists
 
     root = Path(root)
-    omegas, trials, solver = run_config(preset, omegas, trials, steps, seed)
+    omegas, trials, solver = run_config(preset, omegas, trials, steps)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root)
     prepare_dataset(root, omegas, trials, solver, seed)

@@ -25,6 +25,8 @@ def _script(*args, timeout=300):
     (["--omegas", "0.0,1.5"], "--omegas: 1.5 is outside [0, 1]"),
     (["--preset", "huge"], "--preset: unknown preset 'huge'"),
     (["--workers", "0"], "--workers: must be >= 1"),
+    (["--trials", "0"], "--trials: must be >= 1"),
+    (["--steps", "0"], "--steps: must be >= 1"),
     (["--backend", "slurm"], "--backend: must be 'local' or 'ray'"),
 ])
 def test_bad_options_fail_fast_with_one_line(tmp_path, args, message):
