@@ -6,9 +6,11 @@ Pure numpy/scipy: no torch, no mujoco. One implementation of
 * the thesis section 5.5 post-processing (:func:`resample_x_of_y`),
 * the area metric and the similarity of equation 15 (:func:`area`, :func:`similarity`),
 * the COM CSV format (:func:`read_csv`, :func:`write_csv`),
-* the versioned on-disk template dataset of Algorithm 4 (:func:`write_unit`, :func:`load_dataset`).
+* the versioned on-disk template dataset of Algorithm 4 (:func:`write_unit`, :func:`load_dataset`),
+* the bank of simulated (omega, trajectory) pairs (:class:`SimulationBank`, :func:`load_bank`).
 """
 
+from comtraj.bank import BANK_FORMAT, BANK_VERSION, SimulationBank, load_bank
 from comtraj.csvio import read_csv, write_csv
 from comtraj.dataset import (
     FORMAT_NAME,
@@ -36,16 +38,20 @@ from comtraj.preprocess import (
 from comtraj.trajectory import ComTrajectory, TrajectoryError, validate_arrays
 
 __all__ = [
+    "BANK_FORMAT",
+    "BANK_VERSION",
     "DEFAULT_N_POINTS",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "ComTrajectory",
     "DatasetError",
     "Episode",
+    "SimulationBank",
     "TemplateDataset",
     "TemplateUnit",
     "TrajectoryError",
     "area",
+    "load_bank",
     "load_dataset",
     "mean_trajectory",
     "monotone_subsequence",

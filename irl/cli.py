@@ -7,6 +7,7 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -90,15 +91,25 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
                    help="training budgets when training IRL-DANN here")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--bank", type=Path, default=None,
+                   help="SimulationBank (.npz) for the posteriors and the misspecification "
+                        "test; default: the template dataset's top-k episodes")
+    p.add_argument("--npe", type=Path, default=None,
+                   help="trained NPE (.pt, from a previous run's out/npe.pt); default: train one")
+    p.add_argument("--alpha", type=float, default=0.01,
+                   help="misspecification test level: trials with p < alpha are flagged")
     a = p.parse_args(argv)
     single_thread()
+    if not 0 < a.alpha < 1:
+        p.error(f"--alpha must be in (0, 1), got {a.alpha}")
     methods = [m.strip() for m in a.methods.split(",") if m.strip()]
     try:
         truth = read_truth(a.truth) if a.truth else None
         res = evaluate_subjects(
             a.files, a.templates, a.out, model_path=a.model, methods=methods, units=a.units,
             forward_sign=a.forward_sign, truth=truth, augment_K=a.augment,
-            config=preset(a.preset), seed=a.seed,
+            config=preset(a.preset), seed=a.seed, bank_path=a.bank, npe_path=a.npe,
+            alpha=a.alpha,
         )
     except FatalError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -108,6 +119,66 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
     if res.outputs:
         print("wrote " + ", ".join(str(v) for v in res.outputs.values()))
     return res.exit_code
+
+
+def recovery_main(argv: Sequence[str] | None = None) -> int:
+    """Parameter recovery: every method on simulations at omegas off the training grid."""
+    from comtraj import DatasetError, load_bank
+    from irl.recovery import PRESETS, run_recovery, summary_table, write_recovery_outputs
+    from irl.synthetic import synthetic_bank
+
+    p = argparse.ArgumentParser(description=recovery_main.__doc__)
+    p.add_argument("--train-bank", type=Path, default=None, help="SimulationBank to fit on")
+    p.add_argument("--test-bank", type=Path, default=None,
+                   help="SimulationBank at omegas not on the training grid")
+    p.add_argument("--synthetic", action="store_true",
+                   help="make both banks with irl.synthetic instead (no simulator needed)")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
+                   help="training budgets (smoke: seconds, for tests)")
+    p.add_argument("--methods", default="tm,kernel,dann,npe",
+                   help="comma list of tm, kernel, dann, npe")
+    p.add_argument("--holdout", type=float, default=0.2,
+                   help="share of the training bank held out for calibration")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-train", type=int, default=3000,
+                   help="--synthetic: training simulations, omega ~ U(0, 1)")
+    p.add_argument("--test-omegas", default="0.05,0.15,0.25,0.35,0.45,0.55,0.65,0.75,0.85,0.95",
+                   help="--synthetic: omegas of the test bank")
+    p.add_argument("--n-per-omega", type=int, default=30,
+                   help="--synthetic: test trajectories per test omega")
+    a = p.parse_args(argv)
+    if a.synthetic == (a.train_bank is not None or a.test_bank is not None) or (
+            not a.synthetic and (a.train_bank is None or a.test_bank is None)):
+        p.error("give --train-bank and --test-bank, or --synthetic")
+    try:
+        cfg = replace(PRESETS[a.preset], seed=a.seed, holdout=a.holdout,
+                      methods=tuple(m.strip() for m in a.methods.split(",") if m.strip()))
+        if a.synthetic:
+            test_om = np.repeat([float(w) for w in a.test_omegas.split(",")], a.n_per_omega)
+            rng = np.random.default_rng(a.seed)
+            train = synthetic_bank(rng.random(a.n_train), seed=a.seed + 1)
+            test = synthetic_bank(test_om, seed=a.seed + 2)
+            a.out.mkdir(parents=True, exist_ok=True)
+            train.save(a.out / "train_bank.npz")
+            test.save(a.out / "test_bank.npz")
+        else:
+            train, test = load_bank(a.train_bank), load_bank(a.test_bank)
+        if train.synthetic or test.synthetic:
+            print("*** SYNTHETIC banks (irl.synthetic): results demonstrate the code only ***")
+        t0 = time.perf_counter()
+        result = run_recovery(train, test, cfg, log=lambda s: print(s, flush=True))
+    except (DatasetError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    result.wall_s["total"] = time.perf_counter() - t0
+    result.banks_meta.update(train_path=str(a.train_bank or a.out / "train_bank.npz"),
+                             test_path=str(a.test_bank or a.out / "test_bank.npz"),
+                             argv=list(sys.argv[1:] if argv is None else argv))
+    paths = write_recovery_outputs(result, a.out)
+    print(summary_table(result))
+    print(f"\nwrote {', '.join(p.name for p in paths.values())} in {a.out}")
+    return 0
 
 
 def bench_main(argv: Sequence[str] | None = None) -> int:

@@ -14,7 +14,6 @@ Saved as two files: ``PATH`` (torch state dict) and ``PATH.json`` (config, norma
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -24,7 +23,7 @@ import torch
 from torch import nn
 
 from comtraj import TemplateDataset
-from irl._torch import seed_all, to_tensor
+from irl._torch import load_standardised_model, save_model, seed_all, to_tensor
 from irl.data import IRLData, as_xy
 
 MODEL_FORMAT = "irl-dann"
@@ -53,13 +52,14 @@ class DANNConfig:
             raise ValueError(f"invalid DANNConfig {self}")
 
 
-def build_mlp(cfg: DANNConfig) -> nn.Sequential:
+def build_mlp(cfg: DANNConfig, n_out: int = 1) -> nn.Sequential:
+    """The IRL-DANN MLP: ``n_points -> n_hidden x hidden`` LeakyReLU ``-> n_out`` (linear)."""
     layers: list[nn.Module] = []
     d = cfg.n_points
     for _ in range(cfg.n_hidden):
         layers += [nn.Linear(d, cfg.hidden), nn.LeakyReLU(cfg.negative_slope)]
         d = cfg.hidden
-    layers.append(nn.Linear(d, 1))
+    layers.append(nn.Linear(d, n_out))
     return nn.Sequential(*layers)
 
 
@@ -135,53 +135,16 @@ class DANN:
         """Write ``path`` (state dict) and ``path.json`` (config, normalisation, info)."""
         if not self.fitted:
             raise RuntimeError("cannot save an unfitted DANN")
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(self.net.state_dict(), path)
-        meta = {
+        return save_model(path, self.net, {
             "format": MODEL_FORMAT,
             "version": MODEL_VERSION,
             "config": asdict(self.config),
             "x_mean": self.x_mean.tolist(),
             "x_std": self.x_std.tolist(),
             "info": self.info,
-            "torch": torch.__version__,
-        }
-        _meta_path(path).write_text(json.dumps(meta, indent=2, default=str) + "\n")
-        return path
+        })
 
     @classmethod
     def load(cls, path: str | Path) -> DANN:
         """Load a model written by :meth:`save`; errors name the file."""
-        path = Path(path)
-        mp = _meta_path(path)
-        try:
-            meta = json.loads(mp.read_text())
-        except FileNotFoundError:
-            raise FileNotFoundError(
-                f"{mp}: model config missing (expected next to {path})"
-            ) from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{mp}: not a valid model config ({exc})") from exc
-        if meta.get("format") != MODEL_FORMAT or meta.get("version") != MODEL_VERSION:
-            raise ValueError(
-                f"{mp}: format {meta.get('format')!r} version {meta.get('version')!r}, expected "
-                f"{MODEL_FORMAT!r} version {MODEL_VERSION}"
-            )
-        model = cls(DANNConfig(**meta["config"]), info=dict(meta.get("info") or {}))
-        try:
-            state = torch.load(path, map_location="cpu", weights_only=True)
-            model.net.load_state_dict(state)
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{path}: model weights missing") from None
-        except (RuntimeError, OSError, ValueError) as exc:
-            raise ValueError(f"{path}: cannot load model weights ({exc})") from exc
-        model.net.eval()
-        model.x_mean = np.asarray(meta["x_mean"], dtype=np.float64)
-        model.x_std = np.asarray(meta["x_std"], dtype=np.float64)
-        model.fitted = True
-        return model
-
-
-def _meta_path(path: Path) -> Path:
-    return path.with_name(path.name + ".json")
+        return load_standardised_model(cls, DANNConfig, path, MODEL_FORMAT, MODEL_VERSION)

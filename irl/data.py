@@ -124,3 +124,39 @@ def stratified_folds(omega: np.ndarray, n_folds: int, rng: np.random.Generator) 
         fold[idx] = (np.arange(idx.size) + offset) % n_folds
         offset += idx.size
     return fold
+
+
+def group_folds(
+    omega: np.ndarray, group: np.ndarray | None, n_folds: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Fold (0..n_folds-1) of each sample, stratified by omega, whole groups kept together.
+
+    Units (the groups, or the samples when ``group`` is None or has fewer than ``n_folds``
+    distinct values) are sorted by their mean omega (random order among ties) and each run of
+    ``n_folds`` consecutive units is dealt a random permutation of the folds, so every fold
+    spans the omega range. Works for grid and continuous omegas alike.
+    """
+    omega = np.asarray(omega, dtype=np.float64)
+    if n_folds < 2:
+        raise ValueError(f"n_folds must be >= 2, got {n_folds}")
+    if group is not None and np.unique(group).size >= n_folds:
+        _, unit = np.unique(np.asarray(group), return_inverse=True)
+    else:
+        unit = np.arange(omega.size)
+    n_units = int(unit.max()) + 1 if unit.size else 0
+    unit_omega = np.bincount(unit, omega, n_units) / np.maximum(np.bincount(unit, None, n_units), 1)
+    order = np.lexsort((rng.random(n_units), unit_omega))
+    deal = np.concatenate([rng.permutation(n_folds) for _ in range(-(-n_units // n_folds))])
+    unit_fold = np.empty(n_units, dtype=np.int64)
+    unit_fold[order] = deal[:n_units]
+    return unit_fold[unit]
+
+
+def holdout_mask(
+    omega: np.ndarray, group: np.ndarray | None, fraction: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Boolean mask of about ``fraction`` of the samples (whole groups, spanning omega): fold 0
+    of :func:`group_folds` with ``round(1 / fraction)`` folds."""
+    if not 0 < fraction < 1:
+        raise ValueError(f"fraction must be in (0, 1), got {fraction}")
+    return group_folds(omega, group, max(2, int(round(1 / fraction))), rng) == 0

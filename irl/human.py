@@ -5,11 +5,24 @@ and its omega estimated with the chosen methods; per subject the estimates are s
 and sample std (ddof=1; 0 for one trial) over trials. Bad files are reported (one line each,
 naming file, row/column and problem) and skipped; the others are still processed.
 
-Outputs in ``out``: ``omega_estimates.csv`` (subject, n_trials, method, omega_mean, omega_std
-[, omega_true]), ``omega_per_trial.csv``, ``omega_table.md`` (like Table 4), and
+Beyond the thesis, every trial also gets, per method, a posterior over omega from the method's
+distributional version (IRL-TM: :class:`irl.posterior.KernelPosterior`; IRL-DANN:
+:class:`irl.posterior.NPE`) with its mean and 90 % credible interval, and a misspecification
+test (:mod:`irl.misspecification`) against a bank of simulations (``--bank``, or the template
+dataset's top-k episodes). **Rule for flagged trials**: a trial whose p-value is below alpha is
+listed with its estimates and ``flagged=True`` but is left out of every subject summary (point
+mean/std and the subject posterior); the summary says how many trials were flagged, and a
+subject whose trials are all flagged has no omega (NaN, "all flagged" in the table). The subject
+posterior is the product of its unflagged trials' posteriors (trials independent given omega,
+uniform prior; :meth:`irl.posterior.OmegaPosterior.combine`).
+
+Outputs in ``out``: ``omega_estimates.csv`` (subject, n_trials, method, omega_mean, omega_std,
+n_flagged, posterior_mean, ci90_low, ci90_high[, omega_true]), ``omega_per_trial.csv`` (+ the
+trial posterior, misspec_stat, misspec_p, flagged), ``omega_table.md`` (like Table 4), and
 ``human_<method>.png`` (each subject's trajectories over the template of its estimate, Figures 22
 and 26). Without ``--model`` an IRL-DANN is trained on all templates (+ CNMP augmentation) and
-saved as ``out/irl_dann.pt`` for reuse.
+saved as ``out/irl_dann.pt`` for reuse; without ``--npe`` the NPE is trained on the bank and
+saved as ``out/npe.pt``.
 """
 
 from __future__ import annotations
@@ -17,14 +30,16 @@ from __future__ import annotations
 import csv
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from comtraj import (
     DatasetError,
+    SimulationBank,
     TrajectoryError,
+    load_bank,
     load_dataset,
     read_csv,
     resample_x_of_y,
@@ -32,6 +47,8 @@ from comtraj import (
 from irl import plots
 from irl.dann import DANN
 from irl.data import IRLData
+from irl.misspecification import MisspecConfig, MisspecificationTest
+from irl.posterior import NPE, KernelPosterior, NPEConfig, OmegaPosterior
 from irl.study import StudyConfig, preset, train_final_dann
 from irl.tm import TemplateMatcher
 
@@ -81,6 +98,9 @@ def evaluate_subjects(
     augment_K: int = 100,
     config: StudyConfig | None = None,
     seed: int = 0,
+    bank_path: str | Path | None = None,
+    npe_path: str | Path | None = None,
+    alpha: float = 0.01,
     log: Callable[[str], None] = print,
     err: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
 ) -> HumanResult:
@@ -141,37 +161,78 @@ def evaluate_subjects(
             log(f"IRL-DANN: saved {path} (reuse with --model)")
         predictors["dann"] = model.predict
 
+    bank = _bank(ds, bank_path, log)
+    posteriors = {}
+    if "tm" in predictors:
+        kp = KernelPosterior().fit(bank)
+        log(f"IRL-TM kernel posterior: {kp.nodes_.size} templates from {len(bank)} simulations, "
+            f"k={kp.k_:g} (held-out log score)")
+        posteriors["tm"] = kp.posterior
+    if "dann" in predictors:
+        npe = _npe(bank, npe_path, cfg, seed, out, res, log)
+        posteriors["dann"] = npe.posterior
+    mis = MisspecificationTest(MisspecConfig(alpha=alpha)).fit(bank)
+    if mis.min_p >= alpha:
+        log(f"warning: {len(bank)} simulations cannot give p < {alpha:g}; nothing can be flagged")
+
     X = np.stack([t["x"] for t in trials])
     preds = {m: p(X) for m, p in predictors.items()}
+    posts: dict[str, OmegaPosterior] = {m: p(X) for m, p in posteriors.items()}
+    summ = {m: p.summary(0.9) for m, p in posts.items()}
+    check = mis.test(X)
     for i, t in enumerate(trials):
+        if check.flagged[i]:
+            log(f"flagged: {t['subject']} trial {t['trial']}: statistic={check.statistic[i]:.4g}, "
+                f"p={check.p_value[i]:.3g} < {alpha:g} ({check.test}); left out of the summary")
         for m in predictors:
-            res.per_trial.append({"subject": t["subject"], "trial": t["trial"], "file": t["file"],
-                                  "method": METHOD_NAMES[m], "omega": float(preds[m][i])})
+            res.per_trial.append({
+                "subject": t["subject"], "trial": t["trial"], "file": t["file"],
+                "method": METHOD_NAMES[m], "omega": float(preds[m][i]),
+                "posterior_mean": float(summ[m]["mean"][i]),
+                "posterior_map": float(summ[m]["map"][i]),
+                "ci90_low": float(summ[m]["lo"][i]), "ci90_high": float(summ[m]["hi"][i]),
+                "misspec_stat": float(check.statistic[i]), "misspec_p": float(check.p_value[i]),
+                "flagged": bool(check.flagged[i])})
 
     subjects = list(dict.fromkeys(t["subject"] for t in trials))
     plot_items: dict[str, list[dict]] = {m: [] for m in predictors}
     for s in subjects:
-        idx = [i for i, t in enumerate(trials) if t["subject"] == s]
+        idx = np.asarray([i for i, t in enumerate(trials) if t["subject"] == s])
+        keep = idx[~check.flagged[idx]]
         for m in predictors:
-            v = preds[m][idx]
+            v = preds[m][keep]
             row = {"subject": s, "n_trials": len(idx), "method": METHOD_NAMES[m],
-                   "omega_mean": float(v.mean()),
-                   "omega_std": float(v.std(ddof=1)) if v.size > 1 else 0.0}
+                   "omega_mean": float(v.mean()) if v.size else float("nan"),
+                   "omega_std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+                   "n_flagged": int(idx.size - keep.size)}
+            if keep.size:
+                joint = posts[m][keep].combine().summary(0.9)
+                row.update(posterior_mean=float(joint["mean"][0]),
+                           ci90_low=float(joint["lo"][0]), ci90_high=float(joint["hi"][0]))
+            else:
+                row.update(posterior_mean=float("nan"), ci90_low=float("nan"),
+                           ci90_high=float("nan"))
             if truth is not None:
                 row["omega_true"] = truth.get(s, float("nan"))
             res.per_subject.append(row)
-            plot_items[m].append({**row, "X": X[idx]})
+            plot_items[m].append({**row, "X": X[keep] if keep.size else X[idx]})
 
     # ---- outputs ----------------------------------------------------------------------------
     out.mkdir(parents=True, exist_ok=True)
-    cols = ["subject", "n_trials", "method", "omega_mean", "omega_std"]
+    cols = ["subject", "n_trials", "method", "omega_mean", "omega_std", "n_flagged",
+            "posterior_mean", "ci90_low", "ci90_high"]
     if truth is not None:
         cols.append("omega_true")
     res.outputs["estimates"] = _write_rows(out / "omega_estimates.csv", cols, res.per_subject)
-    res.outputs["per_trial"] = _write_rows(out / "omega_per_trial.csv",
-                                           ["subject", "trial", "file", "method", "omega"],
-                                           res.per_trial)
+    res.outputs["per_trial"] = _write_rows(
+        out / "omega_per_trial.csv",
+        ["subject", "trial", "file", "method", "omega", "posterior_mean", "posterior_map",
+         "ci90_low", "ci90_high", "misspec_stat", "misspec_p", "flagged"], res.per_trial)
     table = markdown_table(res.per_subject, [METHOD_NAMES[m] for m in predictors], truth=truth)
+    table += (f"\n\nPosterior: mean [90 % credible interval] of the product of the unflagged "
+              f"trials' posteriors (IRL-TM: kernel posterior; IRL-DANN: NPE). Flagged: trials "
+              f"with p < {alpha:g} in the test '{check.test}'; they are left out of the subject's "
+              f"estimates (see omega_per_trial.csv).")
     if synthetic:
         table = "_Templates: SYNTHETIC data (irl.synthetic)._\n\n" + table
     (out / "omega_table.md").write_text(table + "\n")
@@ -186,8 +247,11 @@ def evaluate_subjects(
 
 
 def markdown_table(rows: list[dict], methods: list[str], *, truth=None) -> str:
-    """Table 4 style: one row per subject, ``mean ± std`` per method (+ true omega if known)."""
-    head = ["Subject", "trials"] + [f"ω {m}" for m in methods]
+    """Table 4 style: one row per subject, ``mean ± std`` per method and the posterior mean
+    [90 % interval] over unflagged trials (+ flagged trial count, true omega if known)."""
+    head = ["Subject", "trials", "flagged"]
+    for m in methods:
+        head += [f"ω {m}", f"ω {m} posterior [90 % CI]"]
     if truth is not None:
         head.append("true ω")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -195,13 +259,61 @@ def markdown_table(rows: list[dict], methods: list[str], *, truth=None) -> str:
     for s in subjects:
         rs = {r["method"]: r for r in rows if r["subject"] == s}
         first = next(iter(rs.values()))
-        cells = [str(s), str(first["n_trials"])]
-        cells += [f"{rs[m]['omega_mean']:.2f} ± {rs[m]['omega_std']:.2f}" for m in methods]
+        nf = first.get("n_flagged", 0)
+        cells = [str(s), str(first["n_trials"]),
+                 f"{nf} (all)" if nf and nf == first["n_trials"] else str(nf)]
+        for m in methods:
+            r = rs[m]
+            if np.isnan(r["omega_mean"]):
+                cells += ["all flagged", "-"]
+                continue
+            cells.append(f"{r['omega_mean']:.2f} ± {r['omega_std']:.2f}")
+            pm = r.get("posterior_mean", float("nan"))
+            cells.append("-" if np.isnan(pm) else
+                         f"{pm:.2f} [{r['ci90_low']:.2f}, {r['ci90_high']:.2f}]")
         if truth is not None:
             t = truth.get(s)
             cells.append("?" if t is None else f"{t:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _bank(ds, bank_path, log) -> SimulationBank:
+    """The simulations behind the posteriors and the misspecification test."""
+    if bank_path is None:
+        bank = SimulationBank.from_dataset(ds, level="episode")
+        log(f"simulation bank: the {len(bank)} top-k episodes of the template dataset "
+            "(pass --bank FILE for a SimulationBank)")
+    else:
+        try:
+            bank = load_bank(bank_path)
+        except DatasetError as exc:
+            raise FatalError(str(exc)) from exc
+        log(f"simulation bank: {bank_path} ({len(bank)} simulations)")
+    if bank.n_points != ds.n_points:
+        raise FatalError(f"{bank_path}: bank has {bank.n_points} points, templates have "
+                         f"{ds.n_points}")
+    return bank
+
+
+def _npe(bank, npe_path, cfg: StudyConfig, seed: int, out: Path, res: HumanResult, log) -> NPE:
+    """Load the NPE from ``npe_path`` or train it on the bank (saved as ``out/npe.pt``)."""
+    if npe_path is not None:
+        try:
+            npe = NPE.load(npe_path)
+        except (FileNotFoundError, ValueError) as exc:
+            raise FatalError(str(exc)) from exc
+        if npe.config.trunk.n_points != bank.n_points:
+            raise FatalError(f"{npe_path}: NPE expects {npe.config.trunk.n_points} points, the "
+                             f"bank has {bank.n_points}")
+        log(f"NPE: loaded {npe_path}")
+        return npe
+    trunk = replace(cfg.dann, n_points=bank.n_points, n_steps=2 * cfg.dann.n_steps)
+    npe = NPE(NPEConfig(trunk=trunk, seed=seed)).fit(bank)
+    res.outputs["npe"] = npe.save(out / "npe.pt")
+    log(f"NPE: trained on {len(bank)} simulations (best step {npe.info['best_step']}), saved "
+        f"{res.outputs['npe']} (reuse with --npe)")
+    return npe
 
 
 def _write_rows(path: Path, cols: list[str], rows: list[dict]) -> Path:

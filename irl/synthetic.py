@@ -23,7 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from comtraj import ComTrajectory, Episode, write_csv, write_manifest, write_unit
+from comtraj import (
+    ComTrajectory,
+    Episode,
+    SimulationBank,
+    resample_x_of_y,
+    write_csv,
+    write_manifest,
+    write_unit,
+)
 
 THESIS_OMEGAS = tuple(round(0.1 * i, 1) for i in range(11))
 
@@ -127,6 +135,28 @@ def make_synthetic_dataset(
             write_unit(root, w, trial, eps, top_k=top_k, n_points=n_points, seed=seed,
                        metadata={"synthetic": True})
     return root
+
+
+def synthetic_bank(
+    omegas: Sequence[float] | np.ndarray,
+    *,
+    seed: int = 0,
+    trial_noise: float = 0.15,
+    n_points: int = 60,
+) -> SimulationBank:
+    """A SYNTHETIC :class:`comtraj.SimulationBank`: one processed trajectory per entry of
+    ``omegas`` (any values in [0, 1]: the generative model is continuous in omega), each with
+    its own trial-level noise (so each simulation is its own group)."""
+    om = np.asarray(omegas, dtype=np.float64).reshape(-1)
+    rng = np.random.default_rng(seed)
+    X = np.empty((om.size, n_points))
+    for i, w in enumerate(om):
+        t, x, y = synthetic_path(w, rng, amp_factor=float(rng.lognormal(0.0, trial_noise)),
+                                 peak_shift=float(rng.normal(0.0, 0.04)))
+        X[i] = resample_x_of_y((x, y), n_points)
+    meta = {"synthetic": True, "generator": "irl.synthetic.synthetic_bank", "seed": seed,
+            "trial_noise": trial_noise, "source": "SYNTHETIC (irl.synthetic), not simulated"}
+    return SimulationBank(om, X, np.arange(om.size), meta)
 
 
 def write_synthetic_subjects(

@@ -60,6 +60,18 @@ def build_templates(X: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.nd
     return om, np.stack([X[omega == w].mean(axis=0) for w in om])
 
 
+def softmax_weights(distances: np.ndarray, k: float | np.ndarray) -> np.ndarray:
+    """IRL-TM's weights ``softmax(-k d)`` over templates for each row of ``distances (n, m)``.
+
+    ``k`` may be a scalar (result ``(n, m)``) or a 1-D grid (result ``(len(k), n, m)``).
+    """
+    d = distances - distances.min(axis=1, keepdims=True)
+    ks = np.atleast_1d(np.asarray(k, dtype=np.float64))
+    w = np.exp(-ks[:, None, None] * d[None])
+    w /= w.sum(axis=2, keepdims=True)
+    return w[0] if np.ndim(k) == 0 else w
+
+
 def softmax_omega(
     distances: np.ndarray, template_omegas: np.ndarray, k: float | np.ndarray
 ) -> np.ndarray:
@@ -67,13 +79,20 @@ def softmax_omega(
 
     ``k`` may be a scalar (result ``(n,)``) or a 1-D grid (result ``(len(k), n)``).
     """
-    d = distances - distances.min(axis=1, keepdims=True)
-    ks = np.atleast_1d(np.asarray(k, dtype=np.float64))
-    logits = -ks[:, None, None] * d[None]
-    w = np.exp(logits)
-    w /= w.sum(axis=2, keepdims=True)
-    out = w @ template_omegas
-    return out[0] if np.ndim(k) == 0 else out
+    return softmax_weights(distances, k) @ template_omegas
+
+
+def cv_template_distances(
+    X: np.ndarray, labels: np.ndarray, folds: np.ndarray, reduction: str = "mean"
+):
+    """For each fold: ``(held mask, template omegas, distances held -> templates of the other
+    folds)``; the templates never contain the trajectories they are compared with."""
+    for f in np.unique(folds):
+        held = folds == f
+        if held.all():
+            continue
+        tw, T = build_templates(X[~held], labels[~held])
+        yield held, tw, pairwise_similarity(X[held], T, reduction=reduction)
 
 
 @dataclass(eq=False)
@@ -105,12 +124,7 @@ class TemplateMatcher:
         rng = np.random.default_rng(self.config.seed)
         folds = stratified_folds(omega, self.config.n_folds, rng)
         sq = np.zeros((len(self.config.k_grid), X.shape[0]))
-        for f in range(self.config.n_folds):
-            held = folds == f
-            if not held.any() or held.all():
-                continue
-            tw, T = build_templates(X[~held], omega[~held])
-            D = pairwise_similarity(X[held], T, reduction=self.config.reduction)
+        for held, tw, D in cv_template_distances(X, omega, folds, self.config.reduction):
             pred = softmax_omega(D, tw, np.asarray(self.config.k_grid, dtype=np.float64))
             sq[:, held] = (pred - omega[held]) ** 2
         return sq.mean(axis=1)

@@ -3,6 +3,7 @@
 Examples:
   python scripts/generate_templates.py --preset smoke --out runs/templates-smoke
   python scripts/generate_templates.py --preset quick --out runs/templates --workers 2
+  python scripts/generate_templates.py --preset quick --solver conditioned --out runs/cond
   RAY_ADDRESS=auto python scripts/generate_templates.py --preset thesis --backend ray --out DIR
 """
 
@@ -23,7 +24,7 @@ def _omegas(text: str) -> list[float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from squatsim.templates import PRESETS, OptionError, generate_templates
+    from squatsim.templates import PRESETS, SOLVERS, OptionError, generate_templates
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -31,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--omegas", type=_omegas, help="e.g. 0.0,0.5,1.0 (default: preset's)")
     parser.add_argument("--trials", type=int, help="trials per omega (default: preset's)")
     parser.add_argument("--steps", type=int, help="PPO steps per training (default: preset's)")
+    parser.add_argument("--solver", default="per-omega",
+                        help=f"{' or '.join(SOLVERS)}: one training per (omega, trial), or one "
+                             "omega-conditioned training per trial")
     parser.add_argument("--workers", type=int, help="parallel trainings (default: all cores)")
     parser.add_argument("--backend", default="local", help="local (default) or ray")
     parser.add_argument("--seed", type=int, default=0)
@@ -41,19 +45,18 @@ def main(argv: list[str] | None = None) -> int:
         summary = generate_templates(
             args.out, preset=args.preset, omegas=args.omegas, trials=args.trials,
             steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
-            show_progress=not args.quiet)
+            show_progress=not args.quiet, solver=args.solver)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     for unit in summary["failed"]:
-        print(f"error: unit omega={unit['omega']:.2f} trial={unit['trial']}: {unit['error']}",
-              file=sys.stderr)
+        print(f"error: unit {unit['label']}: {unit['error']}", file=sys.stderr)
     done = summary["finished"]
     print(json.dumps({k: v for k, v in summary.items() if k != "finished"} |
                      {"finished": len(done)}, indent=None))
     for unit in done:
-        print(f"omega={unit['omega']:.2f} trial={unit['trial']}: eval success "
-              f"{unit['success_rate']:.2f} ({unit['wall_time_s']:.0f} s)")
+        print(f"{unit['label']}: eval success {unit['success_rate']:.2f} "
+              f"({unit['wall_time_s']:.0f} s)")
     if summary["interrupted"]:
         print("interrupted: finished units are on disk; re-run the same command to resume",
               file=sys.stderr)

@@ -88,10 +88,10 @@ def analyse(templates: str | Path, out: str | Path) -> dict:
     trends = spearman_trends(summary)
     omegas, mean_traj = ds.templates()
 
-    _write_csv(out / "unit_metrics.csv", rows)
-    _write_csv(out / "fig13_area_torque.csv", [s.__dict__ for s in summary])
+    write_rows(out / "unit_metrics.csv", rows)
+    write_rows(out / "fig13_area_torque.csv", [s.__dict__ for s in summary])
     y = height_grid(ds.n_points)
-    _write_csv(out / "fig12_mean_trajectories.csv",
+    write_rows(out / "fig12_mean_trajectories.csv",
                [{"y": float(y[i]), **{f"x_omega_{w:.2f}": float(mean_traj[k, i])
                                       for k, w in enumerate(omegas)}} for i in range(len(y))])
 
@@ -137,7 +137,10 @@ def render_omega_videos(templates: str | Path, out: str | Path, omegas=None) -> 
             continue
         unit = next(u for u in ds.usable_units if np.isclose(u.omega, w))
         policy = load_policy(root / unit.metadata["policy"])
-        path, _, _ = render_episode({"omega": float(w), **_env_kwargs(ds)}, policy,
+        kwargs = {"omega": float(w), **_env_kwargs(ds)}
+        if ds.manifest.get("config", {}).get("solver_kind") == "conditioned":
+            kwargs["omega_range"] = (float(w), float(w))  # the policy observes omega
+        path, _, _ = render_episode(kwargs, policy,
                                     out / f"rollout_omega_{w:.2f}.mp4", seed=unit.seed)
         paths.append(path)
     return paths
@@ -147,7 +150,8 @@ def _env_kwargs(ds: TemplateDataset) -> dict:
     return dict(ds.manifest.get("config", {}).get("solver", {}).get("env_kwargs", {}))
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
+def write_rows(path: Path, rows: list[dict]) -> None:
+    """Dict rows as CSV (header from the first row)."""
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()

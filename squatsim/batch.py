@@ -38,7 +38,12 @@ class StartConfig:
 
 
 class SquatBatch:
-    """n squat-to-stand episodes stepped together; each body has its own random generator."""
+    """n squat-to-stand episodes stepped together; each body has its own random generator.
+
+    With ``omega_range=(low, high)`` the task is omega-conditioned: every new episode draws its
+    own omega uniformly from the range (from the body's generator, after the start pose) and the
+    observation gains omega as a last column, so one policy can serve every trade-off.
+    """
 
     def __init__(
         self,
@@ -50,7 +55,15 @@ class SquatBatch:
         frame_skip: int = 10,
         perturbation_gain: float = 30.0,
         joint_damping: float = 0.0,
+        omega_range: tuple[float, float] | None = None,
     ) -> None:
+        if omega_range is not None:
+            low, high = (float(v) for v in omega_range)
+            if not 0.0 <= low <= high <= 1.0:
+                raise ValueError(f"omega_range must satisfy 0 <= low <= high <= 1, got "
+                                 f"{omega_range}")
+            omega_range = (low, high)
+        self.omega_range = omega_range
         self.sim = BatchedSquatSim(n, body, frame_skip=frame_skip,
                                    perturbation_gain=perturbation_gain,
                                    joint_damping=joint_damping)
@@ -61,7 +74,20 @@ class SquatBatch:
         self.depth_range = (start.depth, start.depth)
         self._pose_table: tuple[np.ndarray, np.ndarray] | None = None
         self.time = np.zeros(n)
+        self.omegas = np.full(n, float(task.omega))
         self.rngs = [np.random.default_rng() for _ in range(n)]
+
+    def resized(self, n: int, omega_range: tuple[float, float] | None = None) -> SquatBatch:
+        """A batch of ``n`` bodies with this batch's settings (and ``omega_range`` if given)."""
+        return SquatBatch(n, self.task.config, self.start, self.body,
+                          frame_skip=self.sim.frame_skip,
+                          perturbation_gain=self.sim.perturbation_gain,
+                          joint_damping=float(self.sim.model.dof_damping[0]),
+                          omega_range=omega_range or self.omega_range)
+
+    @property
+    def observation_size(self) -> int:
+        return 6 if self.omega_range is None else 7
 
     def seed(self, seeds: list[int | None]) -> None:
         self.rngs = [np.random.default_rng(s) for s in seeds]
@@ -94,10 +120,15 @@ class SquatBatch:
             qd = rng.uniform(-s, s, 3)
             self.sim.set_state(i, q, qd)
             self.time[i] = 0.0
+            if self.omega_range is not None:
+                self.omegas[i] = rng.uniform(*self.omega_range)
         self.sim.forward()
 
     def observation(self) -> np.ndarray:
-        obs = np.concatenate([self.sim.qpos, self.sim.qvel], axis=1).astype(np.float32)
+        parts = [self.sim.qpos, self.sim.qvel]
+        if self.omega_range is not None:
+            parts.append(self.omegas[:, None])
+        obs = np.concatenate(parts, axis=1).astype(np.float32)
         return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -110,8 +141,9 @@ class SquatBatch:
         com, vel = sim.com, sim.com_velocity
         com[diverged] = np.nan
         reward, code, terms = self.task.evaluate(
-            sim.qpos, sim.qvel, com, vel, sim.head_height, a, self.time)
-        info = {"com": com, "com_velocity": vel, "torque": sim.torque,
+            sim.qpos, sim.qvel, com, vel, sim.head_height, a, self.time,
+            None if self.omega_range is None else self.omegas)
+        info = {"com": com, "com_velocity": vel, "torque": sim.torque, "omega": self.omegas.copy(),
                 "perturbation_force": sim.perturbation.copy(), "time": self.time.copy(), **terms}
         return reward, code, info
 

@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import Episode
-from squatsim.batch import SquatBatch
 from squatsim.task import RUNNING, TERMINATION_REASONS
 from squatsim.vec_env import SquatVecEnv, make_vec_env
 
@@ -38,7 +37,7 @@ class SolverConfig:
     batch_size: int = 2048
     n_epochs: int = 5
     learning_rate: float = 3e-4
-    gamma: float = 0.995
+    gamma: float = 1.0  # undiscounted: a discount adds time pressure that swamps EC (docs R10)
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0
@@ -128,14 +127,53 @@ def train_policy(
 
     ``progress(steps_done, total_steps)`` is called after every rollout.
     """
+    env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
+                       **config.env_kwargs)
+    model, curve, wall = _train_ppo(env, seed, config, save_path, progress)
+    episodes = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
+                               env_kwargs=config.env_kwargs,
+                               deterministic=config.eval_deterministic)
+    other = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
+                            env_kwargs=config.env_kwargs,
+                            deterministic=not config.eval_deterministic)
+    return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps),
+                                 float(np.mean([e.success for e in other])))
+
+
+def train_conditioned_policy(
+    seed: int,
+    config: SolverConfig = SolverConfig(),
+    omega_range: tuple[float, float] = (0.0, 1.0),
+    save_path: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[object, list[dict], float]:
+    """Train one PPO policy with omega as an input, omega drawn per episode from ``omega_range``.
+
+    Returns the SB3 model, its learning curve and the training wall time (s). Evaluate it at any
+    omega with :func:`evaluate_policy` and ``env_kwargs=conditioned_env_kwargs(config)``.
+    """
+    env = make_vec_env(config.n_envs, seed=seed, full_info=False,
+                       **conditioned_env_kwargs(config, omega_range))
+    return _train_ppo(env, seed, config, save_path, progress)
+
+
+def conditioned_env_kwargs(config: SolverConfig,
+                           omega_range: tuple[float, float] = (0.0, 1.0)) -> dict:
+    """The env arguments of an omega-conditioned training with ``config``."""
+    return {**config.env_kwargs, "omega_range": tuple(omega_range)}
+
+
+def _train_ppo(
+    env: SquatVecEnv, seed: int, config: SolverConfig, save_path: str | Path | None,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[object, list[dict], float]:
+    """PPO with the start curriculum and the reward scale on ``env``: (model, curve, wall s)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     torch.set_num_threads(1)
-    env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
-                       **config.env_kwargs)
     curriculum = _Curriculum(env, config)
 
     class ScaledReward(VecEnvWrapper):
@@ -191,34 +229,34 @@ def train_policy(
     if save_path is not None:
         Path(save_path).parent.mkdir(parents=True, exist_ok=True)
         model.save(save_path)
-    episodes = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
-                               env_kwargs=config.env_kwargs,
-                               deterministic=config.eval_deterministic)
-    other = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
-                            env_kwargs=config.env_kwargs,
-                            deterministic=not config.eval_deterministic)
-    return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps),
-                                 float(np.mean([e.success for e in other])))
+    return model, curve, wall
 
 
 def evaluate_policy(
-    model, omega: float, n_episodes: int, seed: int, env_kwargs: dict | None = None,
-    deterministic: bool = True,
+    model, omega: float | np.ndarray, n_episodes: int, seed: int,
+    env_kwargs: dict | None = None, deterministic: bool = True,
 ) -> list[Episode]:
     """Run ``n_episodes`` full-squat episodes in one batch (seeds ``seed + i``) and record them.
 
-    Stochastic actions are drawn from torch's generator, seeded with ``seed`` here.
+    Stochastic actions are drawn from torch's generator, seeded with ``seed`` here. With an
+    ``omega_range`` in ``env_kwargs`` (an omega-conditioned policy) every episode gets ``omega``,
+    which may then also be an array of one omega per episode.
     """
     import torch
 
+    omegas = np.broadcast_to(np.asarray(omega, dtype=float), (n_episodes,))
     torch.manual_seed(seed)
-    template = SquatVecEnv(1, omega=omega, **(env_kwargs or {}))
+    template = SquatVecEnv(1, omega=float(omegas[0]), **(env_kwargs or {}))
     t = template.batch
-    batch = SquatBatch(n_episodes, t.task.config, t.start, t.body, frame_skip=t.sim.frame_skip,
-                       perturbation_gain=t.sim.perturbation_gain,
-                       joint_damping=float(t.sim.model.dof_damping[0]))
+    if t.omega_range is None and np.ptp(omegas) > 0:
+        raise ValueError("one omega per episode needs an omega-conditioned policy "
+                         "(omega_range in env_kwargs)")
+    batch = t.resized(n_episodes, omega_range=None if t.omega_range is None
+                      else (float(omegas.min()), float(omegas.max())))
     batch.seed([seed + i for i in range(n_episodes)])
     batch.reset(range(n_episodes))
+    if t.omega_range is not None:
+        batch.omegas[:] = omegas
     sim = batch.sim
     com, zeros = sim.com, np.zeros((n_episodes, 3))
     times, xs, ys, torques = [np.zeros(n_episodes)], [com[:, 0]], [com[:, 1]], [zeros]

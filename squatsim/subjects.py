@@ -1,7 +1,8 @@
 """Demo "subjects": simulated people at known omegas, recorded like a motion-capture lab.
 
 Each subject has a body of its own size and a true omega; its trials are episodes of the
-template dataset's policy for that omega, played on the subject's body, with the COM path
+template dataset's policy for that omega (of a conditioned dataset: its conditioned policy, for
+any omega), played on the subject's body, with the COM path
 resampled to the lab's rate (default 100 Hz) and Gaussian measurement noise added. The CSVs use
 the schema the IRL tools read, and ``truth.csv`` (subject, omega) lets a newcomer compare true and
 estimated omega.
@@ -62,17 +63,21 @@ def simulate_subjects(
     ds = load_dataset(templates)
     root, out = Path(templates), Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    env_kwargs = dict(ds.manifest.get("config", {}).get("solver", {}).get("env_kwargs", {}))
+    config = ds.manifest.get("config", {})
+    env_kwargs = dict(config.get("solver", {}).get("env_kwargs", {}))
+    conditioned = config.get("solver_kind") == "conditioned"
     rng = np.random.default_rng(seed)
     summary = []
     for k, s in enumerate(subjects):
-        units = [u for u in ds.usable_units if np.isclose(u.omega, s.omega)]
+        units = ds.usable_units if conditioned else [
+            u for u in ds.usable_units if np.isclose(u.omega, s.omega)]
         if not units:
             raise ValueError(f"{templates}: no usable policy for omega={s.omega} ({s.name})")
         unit = max(units, key=lambda u: u.success_rate)
         policy = load_policy(root / unit.metadata["policy"])
         body = BodyModel.from_anthropometry(s.height, s.mass, s.sex)  # type: ignore[arg-type]
-        env = SquatToStandEnv(omega=s.omega, body=body, **env_kwargs)
+        extra = {"omega_range": (s.omega, s.omega)} if conditioned else {}
+        env = SquatToStandEnv(omega=s.omega, body=body, **env_kwargs, **extra)
         recorded, attempts = [], 0
         while len(recorded) < trials and attempts < max_attempts:
             episode = run_episode(env, policy, seed=seed + 1000 * k + attempts)

@@ -69,20 +69,23 @@ class SquatTask:
         head_height: np.ndarray,
         action: np.ndarray,
         time: np.ndarray,
+        omega: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Reward, termination code (see ``TERMINATION_REASONS``) and reward terms per body.
 
-        ``action`` is the normalised torque in [-1, 1]; ``time`` the elapsed episode time (s).
+        ``action`` is the normalised torque in [-1, 1]; ``time`` the elapsed episode time (s);
+        ``omega`` a per-body weight (an omega-conditioned task), default ``config.omega``.
         """
         c = self.config
+        w = c.omega if omega is None else np.asarray(omega, dtype=float)
         finite = (np.isfinite(qpos).all(1) & np.isfinite(qvel).all(1) & np.isfinite(com).all(1)
                   & np.isfinite(com_velocity).all(1))
         com = np.where(finite[:, None], com, 0.0)
         h_hat = com[:, 1] / self.standing_height - 1.0
         effort = np.linalg.norm(action, axis=1) / (np.sqrt(action.shape[1]) * c.effort_scale)
         com_x = com[:, 0] / self.com_x_scale
-        effort_term = -c.omega * effort
-        safety_term = (1.0 - c.omega) * com_x
+        effort_term = -w * effort
+        safety_term = (1.0 - w) * com_x
 
         code = np.full(len(h_hat), RUNNING)
         speed = np.linalg.norm(np.where(finite[:, None], com_velocity, 0.0), axis=1)

@@ -4,6 +4,10 @@ Every unit trains, evaluates and is written atomically to the dataset folder (``
 format) before it counts as done; a re-run skips finished units, so an interrupted or crashed
 run loses nothing finished. Units run in parallel on local cores (spawned processes) or as Ray
 tasks on a cluster.
+
+``solver="conditioned"`` is the cheaper alternative: per trial, one omega-conditioned policy
+(omega drawn from [0, 1] in training, given as an input) is trained once and evaluated at every
+omega, which writes the same (omega, trial) units, so everything downstream reads it unchanged.
 """
 
 from __future__ import annotations
@@ -23,22 +27,25 @@ import numpy as np
 from squatsim.solver import SolverConfig
 
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
+SOLVERS = ("per-omega", "conditioned")
 
 
 @dataclass(frozen=True)
 class Preset:
-    """Budget of a template run."""
+    """Budget of a template run; ``conditioned_steps`` is the budget of one omega-conditioned
+    training (it replaces a whole row of per-omega trainings)."""
 
     omegas: tuple[float, ...]
     trials: int
     solver: SolverConfig
+    conditioned_steps: int
 
 
 PRESETS: dict[str, Preset] = {
     "smoke": Preset((0.0, 1.0), 1, SolverConfig(total_steps=8_192, n_envs=16, n_steps=256,
-                                                 batch_size=1024, eval_episodes=4)),
-    "quick": Preset(OMEGA_GRID, 2, SolverConfig(total_steps=1_200_000)),
-    "thesis": Preset(OMEGA_GRID, 20, SolverConfig(total_steps=3_000_000)),
+                                                 batch_size=1024, eval_episodes=4), 8_192),
+    "quick": Preset(OMEGA_GRID, 2, SolverConfig(total_steps=1_200_000), 2_400_000),
+    "thesis": Preset(OMEGA_GRID, 20, SolverConfig(total_steps=3_000_000), 6_000_000),
 }
 
 
@@ -48,20 +55,40 @@ class OptionError(ValueError):
 
 @dataclass(frozen=True)
 class Unit:
-    omega: float
+    """One training: an (omega, trial) unit, or (``omega=None``) an omega-conditioned training
+    of one trial that writes the units of every omega in ``eval_omegas``."""
+
+    omega: float | None
     trial: int
     seed: int
+    eval_omegas: tuple[float, ...] = ()
+
+    @property
+    def label(self) -> str:
+        w = "conditioned" if self.omega is None else f"{self.omega:.2f}"
+        return f"omega={w} trial={self.trial}"
+
+    def outputs(self) -> list[tuple[float, int]]:
+        """The (omega, trial) units this training writes."""
+        omegas = self.eval_omegas if self.omega is None else (self.omega,)
+        return [(float(w), self.trial) for w in omegas]
 
 
-def plan_units(omegas: Sequence[float], trials: int, base_seed: int) -> list[Unit]:
-    """All (omega, trial) units with distinct, reproducible seeds."""
+def plan_units(omegas: Sequence[float], trials: int, base_seed: int,
+               solver: str = "per-omega") -> list[Unit]:
+    """All trainings with distinct, reproducible seeds."""
+    if solver == "conditioned":
+        return [Unit(None, t, base_seed + 500_000 + t, tuple(float(w) for w in omegas))
+                for t in range(1, trials + 1)]
     return [Unit(float(w), t, base_seed + 1000 * int(round(w * 100)) + t)
             for w in omegas for t in range(1, trials + 1)]
 
 
 def validate_options(omegas: Sequence[float], trials: int, workers: int, backend: str,
-                     out: Path) -> None:
+                     out: Path, solver: str = "per-omega") -> None:
     """Raise :class:`OptionError` with a one-line message for any bad option."""
+    if solver not in SOLVERS:
+        raise OptionError(f"--solver: must be one of {', '.join(SOLVERS)}, got {solver!r}")
     for w in omegas:
         if not (isinstance(w, (int, float)) and np.isfinite(w) and 0.0 <= w <= 1.0):
             raise OptionError(f"--omegas: {w!r} is outside [0, 1]")
@@ -82,8 +109,8 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
         raise OptionError(f"--out: {out} is not writable ({err.strerror or err})") from err
 
 
-def run_config(preset: str, omegas, trials, steps) -> tuple[tuple[float, ...], int,
-                                                             SolverConfig]:
+def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega"
+               ) -> tuple[tuple[float, ...], int, SolverConfig]:
     """Resolve a preset and overrides into (omegas, trials, solver config)."""
     if preset not in PRESETS:
         raise OptionError(f"--preset: unknown preset {preset!r} (choose from "
@@ -91,47 +118,111 @@ def run_config(preset: str, omegas, trials, steps) -> tuple[tuple[float, ...], i
     p = PRESETS[preset]
     if steps is not None and steps < 1:
         raise OptionError(f"--steps: must be >= 1, got {steps}")
+    if steps is None and solver_kind == "conditioned":
+        steps = p.conditioned_steps
     solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
     return (tuple(omegas) if omegas is not None else p.omegas,
             p.trials if trials is None else trials, solver)
 
 
 def policy_dir(root: Path, unit: Unit) -> Path:
-    return root / "policies" / f"omega_{unit.omega:.2f}" / f"trial_{unit.trial:03d}"
+    folder = "conditioned" if unit.omega is None else f"omega_{unit.omega:.2f}"
+    return root / "policies" / folder / f"trial_{unit.trial:03d}"
 
 
 def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
     """Train, evaluate and write one unit; returns a summary. Safe to run in a worker process."""
-    import mujoco
-
-    from comtraj import write_unit
+    if unit.omega is None:
+        return run_conditioned_unit(root, unit, solver, progress)
     from squatsim.solver import train_policy, write_learning_curve
 
     root_path = Path(root)
     pdir = policy_dir(root_path, unit)
+    _, result = train_policy(unit.omega, unit.seed, solver, save_path=pdir / "policy.zip",
+                             progress=_reporter(progress, unit))
+    write_learning_curve(pdir / "learning_curve.csv", result.learning_curve)
+    _write_evaluated_unit(root_path, unit.omega, unit, solver, result.episodes, pdir, {
+        "wall_time_s": result.wall_time, "steps": result.steps,
+        "other_mode_success_rate": result.other_mode_success_rate})
+    return {"omega": unit.omega, "trial": unit.trial, "success_rate": result.success_rate,
+            "wall_time_s": result.wall_time}
 
+
+def run_conditioned_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
+    """Train one omega-conditioned policy (or load it when a previous run saved it) and write
+    the (omega, trial) unit of every omega in ``unit.eval_omegas`` not yet on disk."""
+    import json
+
+    from stable_baselines3 import PPO
+
+    from comtraj import unit_exists
+    from squatsim.solver import (
+        conditioned_env_kwargs,
+        evaluate_policy,
+        train_conditioned_policy,
+        write_learning_curve,
+    )
+
+    root_path = Path(root)
+    pdir = policy_dir(root_path, unit)
+    record = pdir / "training.json"
+    if record.exists() and (pdir / "policy.zip").exists():
+        model = PPO.load(pdir / "policy.zip", device="cpu")
+        training = json.loads(record.read_text())
+    else:
+        model, curve, wall = train_conditioned_policy(
+            unit.seed, solver, save_path=pdir / "policy.tmp.zip",
+            progress=_reporter(progress, unit))
+        os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
+        write_learning_curve(pdir / "learning_curve.csv", curve)
+        training = {"wall_time_s": wall, "steps": int(model.num_timesteps), "seed": unit.seed}
+        tmp = record.with_suffix(".tmp")
+        tmp.write_text(json.dumps(training, indent=2))
+        os.replace(tmp, record)
+    env_kwargs = conditioned_env_kwargs(solver)
+    rates = {}
+    for w in unit.eval_omegas:
+        if unit_exists(root_path, w, unit.trial):
+            continue
+        seed = 10_000 + unit.seed + int(round(1000 * w))
+        episodes = evaluate_policy(model, w, solver.eval_episodes, seed=seed,
+                                   env_kwargs=env_kwargs,
+                                   deterministic=solver.eval_deterministic)
+        other = evaluate_policy(model, w, solver.eval_episodes, seed=seed, env_kwargs=env_kwargs,
+                                deterministic=not solver.eval_deterministic)
+        _write_evaluated_unit(root_path, w, unit, solver, episodes, pdir, {
+            **training, "solver": "conditioned", "shared_training": True,
+            "other_mode_success_rate": float(np.mean([e.success for e in other]))})
+        rates[w] = float(np.mean([e.success for e in episodes]))
+    return {"omega": None, "trial": unit.trial, "wall_time_s": training["wall_time_s"],
+            "success_rate": float(np.mean(list(rates.values()))) if rates else float("nan"),
+            "success_by_omega": rates}
+
+
+def _reporter(progress, unit: Unit):
     def report(done: int, total: int) -> None:
         if progress is not None:
             progress[(unit.omega, unit.trial)] = done
+    return report
 
-    _, result = train_policy(unit.omega, unit.seed, solver, save_path=pdir / "policy.zip",
-                             progress=report)
-    write_learning_curve(pdir / "learning_curve.csv", result.learning_curve)
-    episodes = result.episodes
+
+def _write_evaluated_unit(root: Path, omega: float, unit: Unit, solver: SolverConfig,
+                          episodes, pdir: Path, extra: dict) -> None:
+    """Write an (omega, trial) unit of evaluation episodes with its record."""
+    import mujoco
+
+    from comtraj import write_unit
+
     reasons: dict[str, int] = {}
-    for e in result.episodes:
+    for e in episodes:
         reasons[e.termination_reason] = reasons.get(e.termination_reason, 0) + 1
-    write_unit(root_path, unit.omega, unit.trial, episodes, top_k=10, seed=unit.seed, metadata={
-        "policy": str(pdir.relative_to(root_path) / "policy.zip"),
-        "learning_curve": str(pdir.relative_to(root_path) / "learning_curve.csv"),
-        "wall_time_s": result.wall_time, "steps": result.steps,
-        "eval_success_rate": result.success_rate, "eval_termination_reasons": reasons,
-        "eval_deterministic": solver.eval_deterministic,
-        "other_mode_success_rate": result.other_mode_success_rate,
-        "mujoco": mujoco.__version__,
+    write_unit(root, omega, unit.trial, episodes, top_k=10, seed=unit.seed, metadata={
+        "policy": str(pdir.relative_to(root) / "policy.zip"),
+        "learning_curve": str(pdir.relative_to(root) / "learning_curve.csv"),
+        "eval_success_rate": float(np.mean([e.success for e in episodes])),
+        "eval_termination_reasons": reasons, "eval_deterministic": solver.eval_deterministic,
+        "mujoco": mujoco.__version__, **extra,
     })
-    return {"omega": unit.omega, "trial": unit.trial, "success_rate": result.success_rate,
-            "wall_time_s": result.wall_time}
 
 
 def _worker_init() -> None:
@@ -164,12 +255,13 @@ def _logger(root: Path) -> logging.Logger:
     return log
 
 
-def _manifest_config(omegas, trials, solver: SolverConfig, seed: int) -> dict:
+def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kind: str) -> dict:
     return {"omegas": list(omegas), "trials": trials, "seed": seed, "solver": solver.to_dict(),
-            "top_k": 10, "n_points": 60}
+            "solver_kind": solver_kind, "top_k": 10, "n_points": 60}
 
 
-def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int) -> None:
+def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
+                    solver_kind: str = "per-omega") -> None:
     """Write the manifest, or check that an existing one describes the same run (for resuming)."""
     import json
 
@@ -178,13 +270,17 @@ def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int)
     import squatsim
     from comtraj import write_manifest
 
-    config = _manifest_config(omegas, trials, solver, seed)
+    config = _manifest_config(omegas, trials, solver, seed, solver_kind)
     manifest = root / "manifest.json"
     if manifest.exists():
         try:
             old = json.loads(manifest.read_text())["config"]
         except (ValueError, KeyError) as err:
             raise OptionError(f"--out: {manifest} is not a template manifest ({err})") from err
+        if old.get("solver_kind", "per-omega") != solver_kind:
+            raise OptionError(f"--out: {root} holds templates of the "
+                              f"{old.get('solver_kind', 'per-omega')} solver; choose another "
+                              f"--out")
         if old.get("solver") != config["solver"] or old.get("seed") != seed:
             key = next((k for k in config["solver"]
                         if old.get("solver", {}).get(k) != config["solver"][k]), "seed")
@@ -217,26 +313,36 @@ def generate_templates(
     backend: str = "local",
     seed: int = 0,
     show_progress: bool = True,
+    solver: str = "per-omega",
 ) -> dict:
-    """Run every unfinished unit; returns a summary. Options are checked before any work."""
+    """Run every unfinished unit; returns a summary. Options are checked before any work.
+
+    ``solver`` is ``"per-omega"`` (one training per unit, Algorithm 4) or ``"conditioned"``
+    (one omega-conditioned training per trial, evaluated at every omega).
+    """
     from tqdm import tqdm
 
     from comtraj import unit_exists
 
     root = Path(root)
-    omegas, trials, solver = run_config(preset, omegas, trials, steps)
+    solver_kind = solver
+    if solver_kind not in SOLVERS:
+        raise OptionError(f"--solver: must be one of {', '.join(SOLVERS)}, got {solver_kind!r}")
+    omegas, trials, solver_cfg = run_config(preset, omegas, trials, steps, solver_kind)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
-    validate_options(omegas, trials, workers, backend, root)
-    prepare_dataset(root, omegas, trials, solver, seed)
+    validate_options(omegas, trials, workers, backend, root, solver_kind)
+    prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind)
     log = _logger(root)
-    units = plan_units(omegas, trials, seed)
-    pending = [u for u in units if not unit_exists(root, u.omega, u.trial)]
-    log.info("run: preset=%s units=%d pending=%d workers=%d backend=%s", preset, len(units),
-             len(pending), workers, backend)
+    units = plan_units(omegas, trials, seed, solver_kind)
+    pending = [u for u in units
+               if not all(unit_exists(root, w, t) for w, t in u.outputs())]
+    log.info("run: preset=%s solver=%s trainings=%d pending=%d workers=%d backend=%s", preset,
+             solver_kind, len(units), len(pending), workers, backend)
     summary = {"units": len(units), "skipped": len(units) - len(pending), "finished": [],
                "failed": [], "interrupted": False}
     if not pending:
         return summary
+    solver = solver_cfg
     bar = tqdm(total=len(pending) * solver.total_steps, unit="step", unit_scale=True,
                desc=f"templates 0/{len(pending)} units", disable=not show_progress,
                file=sys.stderr, smoothing=0.05)
@@ -246,12 +352,13 @@ def generate_templates(
         for unit, outcome in runner(str(root), pending, solver, workers, bar):
             if isinstance(outcome, BaseException):
                 summary["failed"].append({"omega": unit.omega, "trial": unit.trial,
+                                          "label": unit.label,
                                           "error": f"{type(outcome).__name__}: {outcome}"})
-                log.error("unit omega=%.2f trial=%d failed: %r", unit.omega, unit.trial, outcome)
+                log.error("unit %s failed: %r", unit.label, outcome)
             else:
-                summary["finished"].append(outcome)
-                log.info("unit omega=%.2f trial=%d done: success %.2f in %.0f s", unit.omega,
-                         unit.trial, outcome["success_rate"], outcome["wall_time_s"])
+                summary["finished"].append({**outcome, "label": unit.label})
+                log.info("unit %s done: success %.2f in %.0f s", unit.label,
+                         outcome["success_rate"], outcome["wall_time_s"])
             n = len(summary["finished"]) + len(summary["failed"])
             bar.set_description(f"templates {n}/{len(pending)} units")
     except KeyboardInterrupt:

@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from squatsim.batch import SquatBatch
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 from squatsim.task import RUNNING
 
@@ -33,10 +32,7 @@ class SquatVecEnv(VecEnv):
         self.env_kwargs = dict(env_kwargs)
         template = SquatToStandEnv(**env_kwargs)
         t = template.batch
-        self.batch = SquatBatch(n_envs, t.task.config, t.start, t.body,
-                                frame_skip=t.sim.frame_skip,
-                                perturbation_gain=t.sim.perturbation_gain,
-                                joint_damping=float(t.sim.model.dof_damping[0]))
+        self.batch = t.resized(n_envs)
         self.full_info = full_info
         super().__init__(n_envs, template.observation_space, template.action_space)
         self._actions = np.zeros((n_envs, 3))

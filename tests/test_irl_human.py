@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from comtraj import load_dataset
+from comtraj import SimulationBank, load_dataset
 from irl import IRLData
 from irl.cli import evaluate_human_main
 from irl.dann import DANN, DANNConfig
+from irl.posterior import NPE, npe_config
 from irl.synthetic import make_synthetic_dataset, write_synthetic_subjects
 
 torch.set_num_threads(1)
@@ -25,8 +26,15 @@ def setup(tmp_path_factory):
     root = make_synthetic_dataset(base / "tmpl", n_trials=6, n_episodes=3, top_k=2, seed=4)
     model = DANN(DANNConfig(n_steps=300, hidden=64)).fit(IRLData.from_dataset(load_dataset(root)))
     model_path = model.save(base / "model.pt")
+    bank = SimulationBank.from_dataset(load_dataset(root))
+    NPE(npe_config(n_steps=300, seed=0)).fit(bank).save(base / "npe.pt")
     subjects = write_synthetic_subjects(base / "subj", {"s_low": 0.1, "s_high": 0.9}, n_trials=3)
     return root, model_path, subjects, base
+
+
+def _models(model_path):
+    """--model and --npe of the fixture (trained once, so the runs below only evaluate)."""
+    return ["--model", str(model_path), "--npe", str(model_path.with_name("npe.pt"))]
 
 
 GOOD = "time,com_x,com_y\n" + "\n".join(
@@ -56,7 +64,7 @@ BAD = {
 
 def test_estimates_with_saved_model(setup, tmp_path, capsys):
     root, model_path, subjects, base = setup
-    rc = evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+    rc = evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
                               str(tmp_path), "--truth", str(base / "subj" / "truth.csv"),
                               *map(str, subjects)])
     assert rc == 0
@@ -86,7 +94,7 @@ def test_each_bad_file_reported_others_still_processed(setup, tmp_path, capsys, 
     text, expected = BAD[case]
     bad = tmp_path / f"{case}.csv"
     bad.write_text(text)
-    rc = evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--methods",
+    rc = evaluate_human_main(["--templates", str(root), *_models(model_path), "--methods",
                               "tm,dann", "--out", str(tmp_path / "o"), str(subjects[0]), str(bad),
                               str(subjects[1])])
     err = capsys.readouterr().err
@@ -104,8 +112,8 @@ def test_script_subprocess_several_bad_files(setup, tmp_path):
         p = tmp_path / f"{case}.csv"
         p.write_text(BAD[case][0])
         bads.append(str(p))
-    cmd = [sys.executable, "scripts/evaluate_human.py", "--templates", str(root), "--model",
-           str(model_path), "--out", str(tmp_path / "o"), *bads, str(subjects[0])]
+    cmd = [sys.executable, "scripts/evaluate_human.py", "--templates", str(root),
+           *_models(model_path), "--out", str(tmp_path / "o"), *bads, str(subjects[0])]
     p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 1
     errs = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
@@ -118,7 +126,7 @@ def test_all_bad_exits_nonzero_and_fatal_errors(setup, tmp_path, capsys):
     root, model_path, _, _ = setup
     bad = tmp_path / "e.csv"
     bad.write_text("")
-    assert evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+    assert evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
                                 str(tmp_path / "o"), str(bad)]) == 1
     assert evaluate_human_main(["--templates", str(tmp_path / "none"), "--out", str(tmp_path),
                                 str(bad)]) == 2
@@ -137,11 +145,75 @@ def test_units_and_forward_sign(setup, tmp_path):
             out.write(f"{row['subject']},{row['trial']},{row['time']},"
                       f"{-1000 * float(row['com_x'])},{1000 * float(row['com_y'])}\n")
     a, b = tmp_path / "a", tmp_path / "b"
-    assert evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+    assert evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
                                 str(a), str(subjects[0])]) == 0
-    assert evaluate_human_main(["--templates", str(root), "--model", str(model_path), "--out",
+    assert evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
                                 str(b), "--units", "mm", "--forward-sign", "-1", str(mm)]) == 0
     ra = list(csv.DictReader((a / "omega_estimates.csv").open()))
     rb = list(csv.DictReader((b / "omega_estimates.csv").open()))
     for x, y in zip(ra, rb, strict=True):
         assert float(x["omega_mean"]) == pytest.approx(float(y["omega_mean"]), abs=1e-5)
+
+
+def test_posterior_interval_and_flag_columns(setup, tmp_path, capsys):
+    root, model_path, subjects, _ = setup
+    rc = evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
+                              str(tmp_path), *map(str, subjects)])
+    assert rc == 0
+    trials = list(csv.DictReader((tmp_path / "omega_per_trial.csv").open()))
+    for r in trials:
+        lo, m, hi = float(r["ci90_low"]), float(r["posterior_mean"]), float(r["ci90_high"])
+        assert 0 <= lo < m < hi <= 1 and 0 < float(r["misspec_p"]) <= 1
+        assert r["flagged"] == "False"  # simulated-like subjects are not flagged
+    rows = list(csv.DictReader((tmp_path / "omega_estimates.csv").open()))
+    assert all(r["n_flagged"] == "0" for r in rows)
+    post = {(r["subject"], r["method"]): float(r["posterior_mean"]) for r in rows}
+    for m in ("IRL-TM", "IRL-DANN"):
+        assert post[("s_low", m)] < post[("s_high", m)]
+    table = (tmp_path / "omega_table.md").read_text()
+    assert "posterior [90 % CI]" in table and "flagged" in table
+
+
+def _absurd_csv(path, subject="s_low"):
+    """A trial whose COM moves backwards in a large zig-zag: no simulation looks like it."""
+    t = np.arange(0, 3, 0.01)
+    y = 0.6 + 0.45 * (3 * (t / 3) ** 2 - 2 * (t / 3) ** 3)
+    x = -0.25 * np.sin(np.pi * (y - 0.6) / 0.45) + 0.08 * np.sign(np.sin(40 * t))
+    path.write_text("subject,trial,time,com_x,com_y\n" + "".join(
+        f"{subject},99,{a:.3f},{b:.5f},{c:.5f}\n" for a, b, c in zip(t, x, y, strict=True)))
+    return path
+
+
+def test_flagged_trial_listed_but_left_out_of_subject_mean(setup, tmp_path, capsys):
+    root, model_path, subjects, _ = setup
+    odd = _absurd_csv(tmp_path / "odd.csv")
+    base_out, out = tmp_path / "base", tmp_path / "with_odd"
+    assert evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
+                                str(base_out), str(subjects[0])]) == 0
+    assert evaluate_human_main(["--templates", str(root), *_models(model_path), "--out",
+                                str(out), str(subjects[0]), str(odd)]) == 0
+    log = capsys.readouterr().out
+    assert "flagged: s_low trial 99" in log and "statistic=" in log
+    trials = list(csv.DictReader((out / "omega_per_trial.csv").open()))
+    odd_rows = [r for r in trials if r["trial"] == "99"]
+    assert len(odd_rows) == 2 and all(r["flagged"] == "True" for r in odd_rows)
+    assert all(float(r["misspec_p"]) < 0.01 for r in odd_rows)
+    a = {r["method"]: r for r in csv.DictReader((base_out / "omega_estimates.csv").open())}
+    b = {r["method"]: r for r in csv.DictReader((out / "omega_estimates.csv").open())}
+    for m in ("IRL-TM", "IRL-DANN"):
+        assert b[m]["n_trials"] == "4" and b[m]["n_flagged"] == "1"
+        assert float(b[m]["omega_mean"]) == pytest.approx(float(a[m]["omega_mean"]), abs=1e-6)
+        assert float(b[m]["ci90_low"]) == pytest.approx(float(a[m]["ci90_low"]), abs=1e-6)
+
+
+def test_bank_option_and_bad_bank(setup, tmp_path, capsys):
+    root, model_path, subjects, _ = setup
+    bank = SimulationBank.from_dataset(load_dataset(root)).save(tmp_path / "bank.npz")
+    assert evaluate_human_main(["--templates", str(root), *_models(model_path), "--bank",
+                                str(bank), "--out", str(tmp_path / "o"), str(subjects[0])]) == 0
+    assert f"simulation bank: {bank}" in capsys.readouterr().out
+    rc = evaluate_human_main(["--templates", str(root), *_models(model_path), "--bank",
+                              str(tmp_path / "nope.npz"), "--out", str(tmp_path / "p"),
+                              str(subjects[0])])
+    err = capsys.readouterr().err
+    assert rc == 2 and "nope.npz: simulation bank not found" in err

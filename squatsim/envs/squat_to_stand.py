@@ -20,13 +20,14 @@ class SquatToStandEnv(gym.Env):
     The reward is thesis eq. 14 with the ecological cost of eq. 13,
     ``EC = omega * |u| - (1 - omega) * COM_x``: omega trades effort against forward lean (safety).
 
-    ## Observation (float32, shape (6,))
-    | idx | quantity                       | unit  |
-    |-----|--------------------------------|-------|
-    | 0   | MTP angle (shank tilt forward) | rad   |
-    | 1   | knee flexion                   | rad   |
-    | 2   | hip flexion                    | rad   |
-    | 3-5 | angular velocities of 0-2      | rad/s |
+    ## Observation (float32, shape (6,), or (7,) with ``omega_range``)
+    | idx | quantity                                   | unit  |
+    |-----|--------------------------------------------|-------|
+    | 0   | MTP angle (shank tilt forward)             | rad   |
+    | 1   | knee flexion                               | rad   |
+    | 2   | hip flexion                                | rad   |
+    | 3-5 | angular velocities of 0-2                  | rad/s |
+    | 6   | this episode's omega (only with omega_range) | -   |
 
     ## Action (float32, shape (3,), in [-1, 1])
     Joint torques of MTP, knee, hip, normalised by the body's torque limits (N m) and clipped.
@@ -49,6 +50,7 @@ class SquatToStandEnv(gym.Env):
     | argument            | default          | meaning                                        |
     |---------------------|------------------|------------------------------------------------|
     | omega               | 0.5              | effort-safety weight in [0, 1]                 |
+    | omega_range         | None             | (low, high): omega drawn per episode, observed |
     | perturbation_gain   | 30.0             | gain of the push (1/s); 0 turns it off          |
     | body                | reference body   | :class:`squatsim.body.BodyModel`               |
     | frame_skip          | 10               | physics steps (2 ms) per control step          |
@@ -65,8 +67,8 @@ class SquatToStandEnv(gym.Env):
 
     ## Info (every step)
     ``com`` (x forward, y up; m, relative to the MTP joint), ``com_velocity`` (m/s), ``torque``
-    (N m), ``perturbation_force`` (N), ``time`` (s), the reward terms; on the last step also
-    ``success``, ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
+    (N m), ``perturbation_force`` (N), ``time`` (s), ``omega``, the reward terms; on the last
+    step also ``success``, ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -74,6 +76,7 @@ class SquatToStandEnv(gym.Env):
     def __init__(
         self,
         omega: float = 0.5,
+        omega_range: tuple[float, float] | None = None,
         perturbation_gain: float = 30.0,
         body: BodyModel = REFERENCE_BODY,
         frame_skip: int = 10,
@@ -104,12 +107,14 @@ class SquatToStandEnv(gym.Env):
         start = StartConfig(depth=start_depth, noise_scale=reset_noise_scale,
                             **_given(knee=start_knee, hip=start_hip))
         self.batch = SquatBatch(1, self.task_config, start, body, frame_skip=frame_skip,
-                                perturbation_gain=perturbation_gain, joint_damping=joint_damping)
+                                perturbation_gain=perturbation_gain, joint_damping=joint_damping,
+                                omega_range=omega_range)
         self.omega = float(omega)
         self.body = body
         self.render_mode, self.width, self.height = render_mode, width, height
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.batch.sim.dt))}
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.batch.observation_size,),
+                                            dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self._renderer = None
         self._done = True

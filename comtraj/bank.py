@@ -1,0 +1,177 @@
+"""A bank of simulated (omega, trajectory) pairs for simulation-based inference of omega.
+
+A :class:`SimulationBank` holds ``n`` simulations: ``omega (n,)`` in [0, 1], ``X (n, n_points)``
+the processed trajectories (section 5.5, :func:`comtraj.resample_x_of_y`: the same 60-point
+x = f(y) curves IRL-TM and IRL-DANN take), an optional ``group (n,)`` int (the trial/policy that
+produced each simulation; simulations of one group are correlated and are kept together when
+data are split) and ``meta`` (the configuration that made it: source, seed, solver, ...).
+
+On disk (format ``"comtraj-simulation-bank"``, version 1): ``PATH`` is an ``.npz`` with arrays
+``omega``, ``X`` and optionally ``group``; ``PATH.json`` holds format, version, ``n``,
+``n_points``, ``created`` and ``meta``. Both are written atomically (temporary file, then
+``os.replace``), the ``.npz`` last, so a reader never sees a bank without its meta.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from comtraj.dataset import DatasetError, TemplateDataset, _now, _write_json_atomic
+
+BANK_FORMAT = "comtraj-simulation-bank"
+BANK_VERSION = 1
+
+
+def _checked(omega, X, group, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Validated read-only copies of the bank arrays; ``DatasetError`` names ``where`` and field."""
+    X = np.array(X, dtype=np.float64)
+    om = np.array(omega, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] < 2:
+        raise DatasetError(f"{where}: field 'X': expected shape (n, n_points), got {X.shape}")
+    if om.shape != (X.shape[0],):
+        raise DatasetError(f"{where}: field 'omega': shape {om.shape}, expected ({X.shape[0]},)")
+    for name, a in (("omega", om), ("X", X)):
+        bad = np.flatnonzero(~np.isfinite(a).reshape(a.shape[0], -1).all(axis=1))
+        if bad.size:
+            raise DatasetError(f"{where}: field '{name}': non-finite value in row {bad[0]}")
+    out_of_range = np.flatnonzero((om < 0) | (om > 1))
+    if out_of_range.size:
+        i = out_of_range[0]
+        raise DatasetError(f"{where}: field 'omega': row {i} is {om[i]:g}, outside [0, 1]")
+    g = None
+    if group is not None:
+        g0 = np.asarray(group)
+        if g0.shape != om.shape:
+            raise DatasetError(f"{where}: field 'group': shape {g0.shape}, expected {om.shape}")
+        if g0.size and not np.issubdtype(g0.dtype, np.integer):
+            raise DatasetError(f"{where}: field 'group': dtype {g0.dtype}, expected integers")
+        g = g0.astype(np.int64)
+        g.setflags(write=False)
+    X.setflags(write=False)
+    om.setflags(write=False)
+    return om, X, g
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationBank:
+    """Simulated pairs ``omega (n,)``, ``X (n, n_points)`` [, ``group (n,)``] plus ``meta``."""
+
+    omega: np.ndarray
+    X: np.ndarray
+    group: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        om, X, g = _checked(self.omega, self.X, self.group, "SimulationBank")
+        if not isinstance(self.meta, dict):
+            raise DatasetError(f"SimulationBank: field 'meta': expected a dict, got "
+                               f"{type(self.meta).__name__}")
+        object.__setattr__(self, "omega", om)
+        object.__setattr__(self, "X", X)
+        object.__setattr__(self, "group", g)
+        object.__setattr__(self, "meta", dict(self.meta))
+
+    def __len__(self) -> int:
+        return int(self.X.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        return int(self.X.shape[1])
+
+    @property
+    def synthetic(self) -> bool:
+        """Whether ``meta`` says the bank was drawn from a synthetic model, not simulated."""
+        return bool(self.meta.get("synthetic"))
+
+    def take(self, index: np.ndarray) -> SimulationBank:
+        """Rows ``index`` (indices or boolean mask) as a new bank with the same meta."""
+        index = np.asarray(index)
+        g = None if self.group is None else self.group[index]
+        return SimulationBank(self.omega[index], self.X[index], g, self.meta)
+
+    @classmethod
+    def from_dataset(cls, ds: TemplateDataset, level: str = "episode") -> SimulationBank:
+        """A bank from a template dataset: every top-k episode (``"episode"``) or one mean per
+        unit (``"trial"``); ``group`` = the unit's index, unique per (omega, trial)."""
+        if level not in ("episode", "trial"):
+            raise ValueError(f"level must be 'episode' or 'trial', got {level!r}")
+        us = ds.usable_units
+        if not us:
+            raise DatasetError(f"{ds.root}: the template dataset has no usable units")
+        if level == "trial":
+            X = np.stack([u.mean for u in us])
+            counts = np.ones(len(us), dtype=np.int64)
+        else:
+            X = np.concatenate([u.top_k_trajectories for u in us])
+            counts = np.asarray([u.n_top for u in us], dtype=np.int64)
+        idx = np.repeat(np.arange(len(us)), counts)
+        om = np.asarray([u.omega for u in us])[idx]
+        meta = {"source": f"template dataset {ds.root}", "level": level,
+                "synthetic": bool(ds.manifest.get("config", {}).get("synthetic")),
+                "group": "index of the (omega, trial) unit"}
+        return cls(om, X, idx, meta)
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``path`` (.npz arrays) and ``path.json`` (format, version, meta), atomically."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        info = {"format": BANK_FORMAT, "version": BANK_VERSION, "n": len(self),
+                "n_points": self.n_points, "has_group": self.group is not None,
+                "created": _now(), "meta": self.meta}
+        _write_json_atomic(_meta_path(path), info)
+        arrays = {"omega": self.omega, "X": self.X}
+        if self.group is not None:
+            arrays["group"] = self.group
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+
+def load_bank(path: str | Path) -> SimulationBank:
+    """Load a bank written by :meth:`SimulationBank.save`; ``DatasetError`` names file and field."""
+    path = Path(path)
+    mp = _meta_path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: simulation bank not found")
+    try:
+        info = json.loads(mp.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetError(f"{mp}: missing (the bank's meta file)") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{mp}: cannot read ({exc})") from exc
+    if not isinstance(info, dict) or info.get("format") != BANK_FORMAT:
+        got = info.get("format") if isinstance(info, dict) else type(info).__name__
+        raise DatasetError(f"{mp}: field 'format' is {got!r}, expected {BANK_FORMAT!r}")
+    if info.get("version") != BANK_VERSION:
+        raise DatasetError(f"{mp}: field 'version' is {info.get('version')!r}, this code reads "
+                           f"version {BANK_VERSION}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{path}: not a readable .npz ({exc})") from exc
+    for name in ("omega", "X"):
+        if name not in arrays:
+            raise DatasetError(f"{path}: field '{name}' missing")
+    if info.get("has_group") and "group" not in arrays:
+        raise DatasetError(f"{path}: field 'group' missing (the meta file says it exists)")
+    om, X, g = _checked(arrays["omega"], arrays["X"], arrays.get("group"), str(path))
+    return SimulationBank(om, X, g, dict(info.get("meta") or {}))
+
+
+def _meta_path(path: Path) -> Path:
+    return path.with_name(path.name + ".json")

@@ -1,0 +1,377 @@
+"""Parameter recovery: does each method recover omega from simulations at omegas it never saw?
+
+Inputs: a training bank (any omegas; a continuous bank, omega ~ U(0, 1), is what the posterior
+methods are designed for) and a test bank of simulations at omegas off the training grid (e.g.
+0.05, 0.15, ..., 0.95, several trajectories each). A share ``holdout`` of the training bank
+(whole groups) is set aside; every method is fitted once on the rest:
+
+* ``tm``: IRL-TM point estimate (:class:`irl.tm.TemplateMatcher`; templates and ``k`` from the
+  simulations' nearest template-grid omegas, as the kernel posterior);
+* ``kernel``: IRL-TM kernel posterior (:class:`irl.posterior.KernelPosterior`);
+* ``dann``: IRL-DANN point estimate trained on the bank (no CNMP augmentation: CNMPs are per
+  grid omega, and a bank gives as many simulations as wanted);
+* ``npe``: the neural posterior estimator (:class:`irl.posterior.NPE`).
+
+On the test bank: estimate (posterior mean for posterior methods) vs truth, R^2, bias, RMSE,
+per true omega bias / RMSE / mean 90 % interval width / coverage, and confusion matrices of true
+omega vs the estimate rounded to the nearest test omega. The method-free identifiability view:
+for every pair of test omegas, the leave-one-out 1-nearest-neighbour (eq-15) accuracy of telling
+their trajectories apart (0.5 = indistinguishable, 1 = always told apart).
+
+Calibration (:mod:`irl.calibration`) runs on the held-out training simulations, whose omegas come
+from the training prior, not on the test bank (fixed omegas are not draws from the prior, so SBC
+does not apply there; per-omega test coverage is reported instead). It is skipped, with a note,
+when the training bank is a grid (at most ``KernelConfig.max_nodes`` distinct omegas).
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from comtraj import SimulationBank, pairwise_similarity
+from irl.calibration import CalibrationResult, calibrate, check_coverage, plot_calibration
+from irl.dann import DANN, DANNConfig
+from irl.data import holdout_mask
+from irl.posterior import NPE, KernelConfig, KernelPosterior, NPEConfig, nearest_node
+from irl.report import write_json
+from irl.tm import TemplateMatcher, TMConfig
+
+METHODS = {"tm": "IRL-TM", "kernel": "IRL-TM kernel posterior", "dann": "IRL-DANN",
+           "npe": "NPE"}
+POSTERIOR_METHODS = ("kernel", "npe")
+SYNTHETIC_BANNER = "*** SYNTHETIC banks (irl.synthetic): results demonstrate the code only ***"
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """Settings of the recovery study (estimator configs, held-out share, seeds)."""
+
+    methods: tuple[str, ...] = tuple(METHODS)
+    holdout: float = 0.2
+    level: float = 0.9
+    n_sbc_samples: int = 99
+    tol: float = 0.05
+    seed: int = 0
+    tm: TMConfig = field(default_factory=TMConfig)
+    kernel: KernelConfig = field(default_factory=KernelConfig)
+    dann: DANNConfig = field(default_factory=lambda: DANNConfig(n_steps=1500))
+    npe: NPEConfig = field(default_factory=NPEConfig)
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad or not self.methods:
+            raise ValueError(f"unknown methods {bad}; choose from {sorted(METHODS)}")
+        if not 0 < self.holdout < 0.5 or not 0 < self.level < 1:
+            raise ValueError(f"invalid RecoveryConfig {self}")
+        if self.n_sbc_samples < 9 or (self.n_sbc_samples + 1) % 10:
+            raise ValueError(f"n_sbc_samples + 1 must be a positive multiple of 10 (10 rank "
+                             f"bins), got {self.n_sbc_samples}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+PRESETS: dict[str, RecoveryConfig] = {
+    "fast": RecoveryConfig(),
+    "smoke": RecoveryConfig(
+        n_sbc_samples=19,
+        dann=DANNConfig(n_steps=150, hidden=32),
+        npe=NPEConfig(trunk=DANNConfig(n_steps=300, hidden=32), eval_every=25, patience=4),
+    ),
+}
+
+
+@dataclass(eq=False)
+class RecoveryResult:
+    """Everything :func:`run_recovery` measured (see :meth:`metrics` for the JSON form)."""
+
+    config: RecoveryConfig
+    test_omega: np.ndarray
+    test_group: np.ndarray | None
+    estimates: dict[str, dict[str, np.ndarray]]
+    calibration: dict[str, CalibrationResult]
+    calibration_note: str
+    fitted: dict[str, dict]
+    n_fit: int
+    n_holdout: int
+    synthetic: bool
+    banks_meta: dict
+    wall_s: dict[str, float]
+    distinguishability: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def omegas(self) -> np.ndarray:
+        return np.unique(self.test_omega)
+
+    def summary(self) -> dict[str, dict]:
+        """Per method: R^2, bias, RMSE, mean interval width, coverages (test and held-out)."""
+        t = self.test_omega
+        out = {}
+        for m, e in self.estimates.items():
+            err = e["mean"] - t
+            r2 = 1 - np.sum(err**2) / np.sum((t - t.mean()) ** 2)
+            row = {"name": METHODS[m], "r2": float(r2),
+                   "bias": float(err.mean()), "rmse": float(np.sqrt(np.mean(err**2))),
+                   "mean_width90": float("nan"), "test_coverage90": float("nan"),
+                   "coverage50": float("nan"), "coverage90": float("nan")}
+            if "lo" in e:
+                row["mean_width90"] = float(np.mean(e["hi"] - e["lo"]))
+                row["test_coverage90"] = float(np.mean((t >= e["lo"]) & (t <= e["hi"])))
+            if m in self.calibration:
+                c = self.calibration[m]
+                row.update(coverage50=c.coverage_at(0.5), coverage90=c.coverage_at(0.9),
+                           calibrated=check_coverage(c), sbc_chi2_p=c.rank_chi2_p,
+                           pit_ks_p=c.pit_ks_p)
+            out[m] = row
+        return out
+
+    def per_omega(self) -> list[dict]:
+        """One row per (method, true test omega)."""
+        rows = []
+        for m, e in self.estimates.items():
+            for w in self.omegas:
+                s = self.test_omega == w
+                err = e["mean"][s] - w
+                r = {"method": METHODS[m], "omega_true": float(w), "n": int(s.sum()),
+                     "mean_estimate": float(e["mean"][s].mean()), "bias": float(err.mean()),
+                     "rmse": float(np.sqrt(np.mean(err**2))), "mean_width90": float("nan"),
+                     "coverage90": float("nan")}
+                if "lo" in e:
+                    r["mean_width90"] = float(np.mean(e["hi"][s] - e["lo"][s]))
+                    r["coverage90"] = float(np.mean((e["lo"][s] <= w) & (w <= e["hi"][s])))
+                rows.append(r)
+        return rows
+
+    def confusion(self, method: str) -> np.ndarray:
+        """Rows: true test omega; columns: estimate rounded to the nearest test omega; rows sum
+        to 1."""
+        om = self.omegas
+        est = nearest_node(self.estimates[method]["mean"], om)
+        M = np.zeros((om.size, om.size))
+        for i, w in enumerate(om):
+            s = self.test_omega == w
+            M[i] = [(est[s] == v).mean() for v in om]
+        return M
+
+    def metrics(self) -> dict:
+        """JSON-able record: config, summary, per-omega table, calibration, identifiability."""
+        return {
+            "synthetic": self.synthetic, "config": self.config.to_dict(),
+            "n_fit": self.n_fit, "n_holdout": self.n_holdout, "n_test": int(self.test_omega.size),
+            "test_omegas": self.omegas, "summary": self.summary(), "per_omega": self.per_omega(),
+            "calibration_on": "held-out share of the training bank" if self.calibration else None,
+            "calibration_note": self.calibration_note,
+            "calibration": {m: c.to_dict() for m, c in self.calibration.items()},
+            "confusion": {m: self.confusion(m) for m in self.estimates},
+            "distinguishability": self.distinguishability, "fitted": self.fitted,
+            "banks_meta": self.banks_meta, "wall_s": self.wall_s,
+        }
+
+
+def is_grid_bank(bank: SimulationBank, max_nodes: int) -> bool:
+    """Whether the bank's omegas lie on a grid (at most ``max_nodes`` distinct values)."""
+    return np.unique(bank.omega).size <= max_nodes
+
+
+def distinguishability(X: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(omegas, A)``: ``A[i, j]`` = leave-one-out 1-NN accuracy (eq-15 distance) of telling
+    trajectories of ``omegas[i]`` from those of ``omegas[j]``; 0.5 on the diagonal."""
+    om = np.unique(omega)
+    D = pairwise_similarity(X, X, reduction="mean")
+    np.fill_diagonal(D, np.inf)
+    A = np.full((om.size, om.size), 0.5)
+    for i in range(om.size):
+        for j in range(i + 1, om.size):
+            idx = np.flatnonzero((omega == om[i]) | (omega == om[j]))
+            sub = D[np.ix_(idx, idx)]
+            nn = idx[np.argmin(sub, axis=1)]
+            A[i, j] = A[j, i] = float(np.mean(omega[nn] == omega[idx]))
+    return om, A
+
+
+def run_recovery(train: SimulationBank, test: SimulationBank,
+                 config: RecoveryConfig | None = None, *, log=lambda s: None) -> RecoveryResult:
+    """Fit every method on the training bank (less the held-out share) and measure recovery."""
+    from irl._torch import single_thread
+
+    single_thread()
+    cfg = config or RecoveryConfig()
+    if train.n_points != test.n_points:
+        raise ValueError(f"banks differ in n_points: train {train.n_points}, test "
+                         f"{test.n_points}")
+    held = holdout_mask(train.omega, train.group, cfg.holdout, np.random.default_rng(cfg.seed))
+    fit, hold = train.take(~held), train.take(held)
+    grid = is_grid_bank(train, cfg.kernel.max_nodes)
+    note = ("training bank omegas lie on a grid (a discrete prior): SBC and coverage need "
+            "held-out omegas from a continuous prior; calibration skipped" if grid else "")
+    estimates: dict[str, dict[str, np.ndarray]] = {}
+    calib: dict[str, CalibrationResult] = {}
+    fitted: dict[str, dict] = {}
+    wall: dict[str, float] = {}
+    for m in cfg.methods:
+        t0 = time.perf_counter()
+        log(f"{METHODS[m]}: fitting on {len(fit)} simulations ...")
+        if m in POSTERIOR_METHODS:
+            if m == "kernel":
+                est = KernelPosterior(replace(cfg.kernel, seed=cfg.seed)).fit(fit)
+                fitted[m] = est.info()
+            else:
+                npe_cfg = replace(cfg.npe, seed=cfg.seed,
+                                  trunk=replace(cfg.npe.trunk, n_points=train.n_points))
+                est = NPE(npe_cfg).fit(fit)
+                fitted[m] = dict(est.info)
+            post = est.posterior(test.X)
+            lo, hi = post.interval(cfg.level)
+            estimates[m] = {"mean": post.mean, "map": post.map, "lo": lo, "hi": hi}
+            if not grid:
+                calib[m] = calibrate(est.posterior(hold.X), hold.omega, method=METHODS[m],
+                                     n_samples=cfg.n_sbc_samples, tol=cfg.tol,
+                                     rng=np.random.default_rng(cfg.seed + 1))
+        elif m == "tm":
+            kp = KernelPosterior(cfg.kernel)
+            labels = nearest_node(fit.omega, kp.grid_for(fit.omega))
+            tm = TemplateMatcher(replace(cfg.tm, seed=cfg.seed)).fit(fit.X, labels)
+            estimates[m] = {"mean": tm.predict(test.X)}
+            fitted[m] = {"k": tm.k_, "templates": tm.template_omegas_, "cv_mse": tm.cv_mse_}
+        else:
+            dn = DANN(replace(cfg.dann, n_points=train.n_points, seed=cfg.seed))
+            dn.fit(fit.X, fit.omega)
+            estimates[m] = {"mean": dn.predict(test.X)}
+            fitted[m] = {"n_train": len(fit), "config": asdict(dn.config)}
+        wall[m] = time.perf_counter() - t0
+    _, A = distinguishability(test.X, test.omega)
+    return RecoveryResult(
+        cfg, test.omega, test.group, estimates, calib, note, fitted, len(fit), len(hold),
+        train.synthetic or test.synthetic, {"train": train.meta, "test": test.meta}, wall, A)
+
+
+def summary_table(result: RecoveryResult) -> str:
+    """The printed summary: one line per method."""
+    lines = [SYNTHETIC_BANNER] if result.synthetic else []
+    lines += [f"training simulations: {result.n_fit} fitted, {result.n_holdout} held out for "
+              f"calibration; test: {result.test_omega.size} at omegas "
+              + ", ".join(f"{w:g}" for w in result.omegas), "",
+              f"{'method':<26}{'R^2':>7}{'bias':>8}{'RMSE':>7}{'width90':>9}{'cov50':>7}"
+              f"{'cov90':>7}{'test cov90':>11}"]
+
+    def f(v, spec):
+        return "-" if v is None or np.isnan(v) else format(v, spec)
+
+    for r in result.summary().values():
+        lines.append(f"{r['name']:<26}{r['r2']:>7.3f}{r['bias']:>+8.3f}{r['rmse']:>7.3f}"
+                     f"{f(r['mean_width90'], '.3f'):>9}{f(r['coverage50'], '.3f'):>7}"
+                     f"{f(r['coverage90'], '.3f'):>7}{f(r['test_coverage90'], '.3f'):>11}")
+    lines.append("")
+    lines.append("cov50/cov90: coverage of the central 50/90 % intervals on held-out training "
+                 "simulations (prior draws); test cov90: on the test bank")
+    if result.calibration_note:
+        lines.append("note: " + result.calibration_note)
+    for m, c in result.calibration.items():
+        ok = check_coverage(c)
+        lines.append(f"{METHODS[m]}: SBC chi2 p={c.rank_chi2_p:.3g}, PIT KS p={c.pit_ks_p:.3g}, "
+                     "within ±5 points: " + ", ".join(f"{int(100 * a)} % {'yes' if v else 'NO'}"
+                                                     for a, v in ok.items()))
+    return "\n".join(lines)
+
+
+def write_recovery_outputs(result: RecoveryResult, out: str | Path) -> dict[str, Path]:
+    """``recovery.json``, ``recovery_per_omega.csv``, ``recovery_predictions.csv`` and the
+    figures (recovery, confusion, distinguishability, calibration) in ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    label = "SYNTHETIC" if result.synthetic else "simulated"
+    paths = {}
+    rows = [{"data": label, **r} for r in result.per_omega()]
+    paths["per_omega"] = _write_csv(out / "recovery_per_omega.csv", rows)
+    pred = []
+    for m, e in result.estimates.items():
+        for i, w in enumerate(result.test_omega):
+            pred.append({"data": label, "method": METHODS[m], "index": i,
+                         "group": "" if result.test_group is None else int(result.test_group[i]),
+                         "omega_true": float(w), "estimate": float(e["mean"][i]),
+                         "ci90_low": float(e["lo"][i]) if "lo" in e else "",
+                         "ci90_high": float(e["hi"][i]) if "hi" in e else ""})
+    paths["predictions"] = _write_csv(out / "recovery_predictions.csv", pred)
+    paths.update(_figures(result, out))
+    m = result.metrics()
+    m["figures"] = {k: p.name for k, p in paths.items() if p.suffix == ".png"}
+    paths["json"] = write_json(out / "recovery.json", m)
+    return paths
+
+
+def _write_csv(path: Path, rows: list[dict]) -> Path:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})
+    return path
+
+
+def _figures(result: RecoveryResult, out: Path) -> dict[str, Path]:
+    from irl.plots import _save, plt
+
+    syn = result.synthetic
+    ms = list(result.estimates)
+    om = result.omegas
+    figs = {}
+    fig, axes = plt.subplots(1, len(ms), figsize=(3.6 * len(ms), 3.8), squeeze=False)
+    jitter = np.random.default_rng(0).uniform(-0.012, 0.012, result.test_omega.size)
+    for ax, m in zip(axes[0], ms, strict=True):
+        e = result.estimates[m]
+        x = result.test_omega + jitter
+        if "lo" in e:
+            ax.errorbar(x, e["mean"], yerr=[e["mean"] - e["lo"], e["hi"] - e["mean"]], fmt="o",
+                        ms=2, lw=0.5, alpha=0.5, color="tab:blue", label="mean, 90 % CI")
+        else:
+            ax.plot(x, e["mean"], "o", ms=2, alpha=0.5, color="tab:blue", label="estimate")
+        ax.plot(om, [e["mean"][result.test_omega == w].mean() for w in om], "s", color="k",
+                ms=4, label="mean per ω")
+        ax.plot([0, 1], [0, 1], "--", color="tab:orange", lw=1, label="identity")
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("true ω")
+        ax.set_ylabel("estimated ω")
+        ax.legend(fontsize=6, loc="upper left")
+        r2 = result.summary()[m]["r2"]
+        ax.set_title(f"{METHODS[m]} (R²={r2:.2f})", fontsize=9)
+    fig.suptitle("Parameter recovery on the test bank" + _syn(syn), fontsize=10)
+    figs["recovery"] = _save(fig, out / "recovery.png")
+
+    fig, axes = plt.subplots(1, len(ms), figsize=(3.4 * len(ms), 3.4), squeeze=False)
+    ticks = [f"{w:g}" for w in om]
+    for ax, m in zip(axes[0], ms, strict=True):
+        im = ax.imshow(result.confusion(m), origin="lower", cmap="viridis", vmin=0, vmax=1)
+        ax.set_xticks(range(om.size), ticks, fontsize=6, rotation=90)
+        ax.set_yticks(range(om.size), ticks, fontsize=6)
+        ax.set_xlabel("estimate (nearest test ω)")
+        ax.set_ylabel("true ω")
+        ax.set_title(METHODS[m], fontsize=9)
+    fig.suptitle("Confusion: true ω vs estimate rounded to the nearest test ω" + _syn(syn),
+                 fontsize=10)
+    fig.colorbar(im, ax=axes[0, -1], label="share of trajectories")
+    figs["confusion"] = _save(fig, out / "confusion.png")
+
+    fig, ax = plt.subplots(figsize=(4.8, 4.2))
+    im = ax.imshow(result.distinguishability, origin="lower", cmap="magma", vmin=0.5, vmax=1)
+    ax.set_xticks(range(om.size), ticks, fontsize=7, rotation=90)
+    ax.set_yticks(range(om.size), ticks, fontsize=7)
+    ax.set_xlabel("ω")
+    ax.set_ylabel("ω")
+    fig.colorbar(im, ax=ax, label="1-NN accuracy telling the two apart")
+    ax.set_title("Identifiability: pairwise distinguishability" + _syn(syn), fontsize=9)
+    figs["distinguishability"] = _save(fig, out / "distinguishability.png")
+    if result.calibration:
+        figs["calibration"] = plot_calibration(list(result.calibration.values()),
+                                               out / "calibration.png", synthetic=syn)
+    return figs
+
+
+
+def _syn(synthetic: bool) -> str:
+    return "  [SYNTHETIC DATA]" if synthetic else ""

@@ -1,0 +1,59 @@
+"""scripts/recovery.py end to end in --synthetic mode on a tiny budget, and its metrics."""
+
+import csv
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from irl.cli import recovery_main
+from irl.recovery import PRESETS, distinguishability, run_recovery
+from irl.synthetic import synthetic_bank
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_synthetic_recovery_end_to_end(tmp_path, capsys):
+    out = tmp_path / "rec"
+    rc = recovery_main(["--synthetic", "--preset", "smoke", "--n-train", "400", "--n-per-omega",
+                        "6", "--test-omegas", "0.1,0.3,0.5,0.7,0.9", "--out", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "SYNTHETIC" in printed and "R^2" in printed and "NPE" in printed
+    for f in ("recovery.json", "recovery_per_omega.csv", "recovery_predictions.csv",
+              "recovery.png", "confusion.png", "distinguishability.png", "calibration.png",
+              "train_bank.npz", "test_bank.npz.json"):
+        assert (out / f).is_file(), f
+    m = json.loads((out / "recovery.json").read_text())
+    assert m["synthetic"] is True and m["config"]["seed"] == 0
+    assert m["n_fit"] + m["n_holdout"] == 400 and m["n_test"] == 30
+    assert set(m["summary"]) == {"tm", "kernel", "dann", "npe"}
+    for k in ("tm", "kernel", "dann", "npe"):
+        assert m["summary"][k]["r2"] > 0.3  # tiny budgets still recover the trend
+    assert set(m["calibration"]) == {"kernel", "npe"}
+    assert np.asarray(m["distinguishability"]).shape == (5, 5)
+    rows = list(csv.DictReader((out / "recovery_per_omega.csv").open()))
+    assert len(rows) == 4 * 5 and all(r["data"] == "SYNTHETIC" for r in rows)
+    assert {"bias", "rmse", "mean_width90", "coverage90"} <= set(rows[0])
+
+
+def test_script_usage_errors(tmp_path):
+    p = subprocess.run([sys.executable, "scripts/recovery.py", "--out", str(tmp_path)],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--train-bank and --test-bank, or --synthetic" in p.stderr
+    assert recovery_main(["--train-bank", str(tmp_path / "no.npz"), "--test-bank",
+                          str(tmp_path / "no.npz"), "--out", str(tmp_path)]) == 2
+
+
+def test_grid_bank_skips_calibration_and_distinguishability():
+    train = synthetic_bank(np.repeat(np.linspace(0, 1, 11), 20), seed=1)
+    test = synthetic_bank(np.repeat([0.0, 0.05, 1.0], 8), seed=2)
+    res = run_recovery(train, test, replace(PRESETS["smoke"], methods=("tm", "kernel")))
+    assert not res.calibration and "grid" in res.calibration_note
+    om, A = distinguishability(test.X, test.omega)
+    assert A[0, 2] == 1.0 and A[0, 1] < A[0, 2] and np.all(np.diag(A) == 0.5)
+    assert res.confusion("tm").sum(axis=1) == pytest.approx(np.ones(3))

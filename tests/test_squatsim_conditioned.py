@@ -1,0 +1,129 @@
+"""The omega-conditioned task and solver: omega is drawn per episode, observed, and rewarded."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comtraj import load_bank, load_dataset
+from squatsim.bank import simulate_bank
+from squatsim.batch import SquatBatch
+from squatsim.envs.squat_to_stand import SquatToStandEnv
+from squatsim.solver import (
+    SolverConfig,
+    conditioned_env_kwargs,
+    evaluate_policy,
+    train_conditioned_policy,
+)
+from squatsim.task import TaskConfig
+from squatsim.templates import OptionError, generate_templates, prepare_dataset
+from squatsim.vec_env import make_vec_env
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_conditioned_env_draws_and_observes_omega():
+    env = SquatToStandEnv(omega_range=(0.2, 0.6))
+    assert env.observation_space.shape == (7,)
+    drawn = []
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        obs, _, _, _, info = env.step(np.zeros(3))
+        assert obs[6] == pytest.approx(info["omega"], abs=1e-6)
+        drawn.append(info["omega"])
+    assert all(0.2 <= w <= 0.6 for w in drawn) and len(set(drawn)) == 6
+    assert SquatToStandEnv().observation_space.shape == (6,)
+    with pytest.raises(ValueError, match="omega_range"):
+        SquatToStandEnv(omega_range=(0.5, 1.5))
+
+
+def test_per_body_omega_gives_the_reward_of_that_omega():
+    """A conditioned body with omega w earns exactly what a fixed-omega body with w earns."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (30, 3))
+    for w in (0.0, 0.35, 1.0):
+        fixed = SquatBatch(1, TaskConfig(omega=w))
+        cond = SquatBatch(1, TaskConfig(omega=0.5), omega_range=(w, w))
+        fixed.seed([3])
+        cond.seed([3])
+        fixed.reset([0])
+        cond.reset([0])
+        for a in actions:
+            r1, c1, t1 = fixed.step(a)
+            r2, c2, t2 = cond.step(a)
+            np.testing.assert_allclose(r1, r2)
+            np.testing.assert_allclose(t1["reward_effort"], t2["reward_effort"])
+            np.testing.assert_allclose(t1["reward_safety"], t2["reward_safety"])
+            if c1[0]:
+                break
+        assert cond.observation()[0, 6] == pytest.approx(w)
+
+
+def test_vec_env_draws_a_distinct_omega_per_body():
+    env = make_vec_env(8, seed=0, omega_range=(0.0, 1.0))
+    obs = env.reset()
+    assert obs.shape == (8, 7) and len(np.unique(obs[:, 6])) == 8
+
+
+@pytest.mark.slow
+def test_one_conditioned_policy_stands_up_at_both_ends_and_fills_a_bank(tmp_path):
+    small = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5,
+                 env_kwargs={"start_depth": 0.5, "time_limit": 3.0})
+    config = SolverConfig(total_steps=160_000, **small)
+    root = tmp_path / "cond"
+    prepare_dataset(root, (0.0, 1.0), 1, config, 0, "conditioned")
+    model, curve, wall = train_conditioned_policy(
+        0, config, save_path=root / "policies" / "conditioned" / "trial_001" / "policy.zip")
+    assert wall > 0 and curve[-1]["start_depth"] == 1.0
+    for w in (0.0, 1.0):
+        episodes = evaluate_policy(model, w, 20, seed=7, env_kwargs=conditioned_env_kwargs(config),
+                                   deterministic=False)
+        assert np.mean([e.success for e in episodes]) >= 0.8, w
+    # one omega per episode, from the saved policy, into a simulation bank
+    omegas = np.linspace(0.0, 1.0, 24)
+    bank = simulate_bank(root, omegas, seed=3)
+    assert 0.7 * len(omegas) <= len(bank) <= len(omegas)
+    assert set(bank.omega) <= set(omegas) and bank.X.shape == (len(bank), 60)
+    assert set(bank.group) == {1} and bank.meta["counts"]["episodes"] == len(omegas)
+    result = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_bank.py"),
+                             "--templates", str(root), "--omegas", "0.25,0.75", "--per-omega",
+                             "6", "--out", str(tmp_path / "bank.npz")],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    saved = load_bank(tmp_path / "bank.npz")
+    assert set(saved.omega) <= {0.25, 0.75} and len(saved) >= 8
+
+
+def test_a_bank_needs_conditioned_templates(tmp_path):
+    out = tmp_path / "per-omega"
+    prepare_dataset(out, (0.5,), 1, SolverConfig(total_steps=10), 0)
+    with pytest.raises(ValueError, match="field solver_kind: need 'conditioned'"):
+        simulate_bank(out, np.array([0.5]))
+
+
+def test_conditioned_templates_write_every_omega_and_resume_without_retraining(tmp_path):
+    out = tmp_path / "cond"
+    summary = generate_templates(out, preset="smoke", omegas=[0.0, 0.5, 1.0], workers=1,
+                                 show_progress=False, solver="conditioned")
+    assert len(summary["finished"]) == 1 and not summary["failed"]
+    ds = load_dataset(out)
+    assert sorted(u.omega for u in ds.units) == [0.0, 0.5, 1.0]
+    assert json.loads((out / "manifest.json").read_text())["config"]["solver_kind"] == \
+        "conditioned"
+    assert {u.metadata["policy"] for u in ds.units} == {"policies/conditioned/trial_001/policy.zip"}
+    record = out / "policies" / "conditioned" / "trial_001" / "training.json"
+    before = record.read_text()
+    # a lost unit is re-evaluated from the saved policy, not retrained
+    for f in (out / "units" / "omega_0.50" / "trial_001").iterdir():
+        f.unlink()
+    (out / "units" / "omega_0.50" / "trial_001").rmdir()
+    summary = generate_templates(out, preset="smoke", omegas=[0.0, 0.5, 1.0], workers=1,
+                                 show_progress=False, solver="conditioned")
+    assert list(summary["finished"][0]["success_by_omega"]) == [0.5]
+    assert record.read_text() == before
+    assert len(load_dataset(out).units) == 3
+    with pytest.raises(OptionError, match="conditioned solver"):
+        generate_templates(out, preset="smoke", show_progress=False)
