@@ -42,13 +42,15 @@ def main(argv: list[str] | None = None) -> int:
     except (OptionError, DatasetError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{'omega':>5} | {'success':^13} | {'area':^13} | {'total torque':^15} | "
+    print("success over all trials; area and torque over the trials with a template (n)")
+    print(f"{'omega':>5} | {'success':^13} | {'area (n)':^19} | {'total torque':^15} | "
           f"{'template dist':>13} {'(trial-trial)':>13}")
-    print(f"{'':>5} | {'per-ω':>6} {'cond':>6} | {'per-ω':>6} {'cond':>6} | "
+    print(f"{'':>5} | {'per-ω':>6} {'cond':>6} | {'per-ω':>9} {'cond':>9} | "
           f"{'per-ω':>7} {'cond':>7} |")
     for r in result["rows"]:
         print(f"{r['omega']:5.2f} | {r['success_per_omega']:6.2f} {r['success_conditioned']:6.2f}"
-              f" | {r['area_per_omega']:6.3f} {r['area_conditioned']:6.3f} | "
+              f" | {r['area_per_omega']:6.3f} ({r['trials_per_omega']}) "
+              f"{r['area_conditioned']:6.3f} ({r['trials_conditioned']}) | "
               f"{r['torque_per_omega']:7.0f} {r['torque_conditioned']:7.0f} | "
               f"{r['template_distance']:13.3f} {r['per_omega_trial_distance']:13.3f}")
     for kind, s in result["solvers"].items():

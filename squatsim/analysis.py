@@ -36,9 +36,15 @@ class OmegaSummary:
 
 
 def unit_metrics(dataset: TemplateDataset) -> list[dict]:
-    """Area, total torque and success rate of every unit with a mean trajectory."""
+    """Area, total torque and success rate of every unit; a unit without a usable successful
+    episode has NaN area and torque (it still counts in the omega's success rate)."""
     rows = []
-    for unit in dataset.usable_units:
+    for unit in dataset.units:
+        if unit.mean is None:
+            rows.append({"omega": unit.omega, "trial": unit.trial, "area": float("nan"),
+                         "total_torque": float("nan"), "success_rate": unit.success_rate,
+                         "n_top": 0})
+            continue
         top = unit.processed()["topk_index"]
         episodes = unit.episodes()
         torque = [float(np.sum(np.abs(episodes[i].torque[1:]))
@@ -51,13 +57,18 @@ def unit_metrics(dataset: TemplateDataset) -> list[dict]:
 
 
 def summarise(rows: list[dict]) -> list[OmegaSummary]:
+    """Per omega: area and torque over the trials with a template (``n_trials``), success rate
+    over all trials (a trial that never stood up counts with its 0)."""
     out = []
     for w in sorted({r["omega"] for r in rows}):
         sel = [r for r in rows if r["omega"] == w]
-        a = np.array([r["area"] for r in sel])
-        t = np.array([r["total_torque"] for r in sel])
+        used = [r for r in sel if r["n_top"] > 0]
+        if not used:
+            continue
+        a = np.array([r["area"] for r in used])
+        t = np.array([r["total_torque"] for r in used])
         sem = (lambda v: float(stats.sem(v)) if len(v) > 1 else 0.0)  # noqa: E731
-        out.append(OmegaSummary(w, len(sel), float(a.mean()), sem(a), float(t.mean()), sem(t),
+        out.append(OmegaSummary(w, len(used), float(a.mean()), sem(a), float(t.mean()), sem(t),
                                 float(np.mean([r["success_rate"] for r in sel]))))
     return out
 
@@ -82,9 +93,9 @@ def analyse(templates: str | Path, out: str | Path) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = unit_metrics(ds)
-    if not rows:
-        raise ValueError(f"{templates}: no unit has a successful episode to analyse")
     summary = summarise(rows)
+    if not summary:
+        raise ValueError(f"{templates}: no unit has a successful episode to analyse")
     trends = spearman_trends(summary)
     omegas, mean_traj = ds.templates()
 

@@ -45,8 +45,9 @@ def simulate_bank(
 ) -> SimulationBank:
     """Roll out every conditioned policy of ``templates`` once per omega in ``omegas``.
 
-    Episodes are split evenly over the policies (the bank's ``group`` is the policy's trial);
-    only successful, usable episodes are kept.
+    Episodes are split evenly over the policies; only successful, usable episodes are kept.
+    Every rollout is an independent draw from the (fixed) simulator, so each is its own
+    ``group``; which policy played it is in ``meta["policy_trial"]``.
     """
     from stable_baselines3 import PPO
 
@@ -82,5 +83,6 @@ def simulate_bank(
     meta = {"source": "squatsim conditioned policies", "templates": str(templates),
             "policies": [str(p) for p in paths], "seed": seed, "deterministic": deterministic,
             "solver": solver.to_dict(), "counts": counts, "synthetic": False}
+    meta["policy_trial"] = [int(g) for g in keep_g]
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
-                          group=np.array(keep_g, dtype=np.int64), meta=meta)
+                          group=np.arange(len(keep_w), dtype=np.int64), meta=meta)

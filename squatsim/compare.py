@@ -61,6 +61,7 @@ def compare_solvers(per_omega: str | Path, conditioned: str | Path, out: str | P
         n = len(templates["per-omega"][w])
         rows.append({
             "omega": w, "success_per_omega": a.success_rate, "success_conditioned": b.success_rate,
+            "trials_per_omega": a.n_trials, "trials_conditioned": b.n_trials,
             "area_per_omega": a.area_mean, "area_conditioned": b.area_mean,
             "torque_per_omega": a.torque_mean, "torque_conditioned": b.torque_mean,
             "template_distance": similarity(templates["per-omega"][w],

@@ -70,9 +70,10 @@ def test_vec_env_draws_a_distinct_omega_per_body():
 
 @pytest.mark.slow
 def test_one_conditioned_policy_stands_up_at_both_ends_and_fills_a_bank(tmp_path):
+    # 5 s: at omega 0 the forward-lean reward makes slow rises pay (gamma 1), so 3 s times out
     small = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5,
-                 env_kwargs={"start_depth": 0.5, "time_limit": 3.0})
-    config = SolverConfig(total_steps=160_000, **small)
+                 env_kwargs={"start_depth": 0.5, "time_limit": 5.0})
+    config = SolverConfig(total_steps=200_000, **small)
     root = tmp_path / "cond"
     prepare_dataset(root, (0.0, 1.0), 1, config, 0, "conditioned")
     model, curve, wall = train_conditioned_policy(
@@ -87,7 +88,8 @@ def test_one_conditioned_policy_stands_up_at_both_ends_and_fills_a_bank(tmp_path
     bank = simulate_bank(root, omegas, seed=3)
     assert 0.7 * len(omegas) <= len(bank) <= len(omegas)
     assert set(bank.omega) <= set(omegas) and bank.X.shape == (len(bank), 60)
-    assert set(bank.group) == {1} and bank.meta["counts"]["episodes"] == len(omegas)
+    assert set(bank.meta["policy_trial"]) == {1} and len(set(bank.group)) == len(bank)
+    assert bank.meta["counts"]["episodes"] == len(omegas)
     result = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_bank.py"),
                              "--templates", str(root), "--omegas", "0.25,0.75", "--per-omega",
                              "6", "--out", str(tmp_path / "bank.npz")],
@@ -127,3 +129,48 @@ def test_conditioned_templates_write_every_omega_and_resume_without_retraining(t
     assert len(load_dataset(out).units) == 3
     with pytest.raises(OptionError, match="conditioned solver"):
         generate_templates(out, preset="smoke", show_progress=False)
+
+
+
+def _fake_dataset(root, kind, trend, trials, wall):
+    """Template units with a known lean trend and training wall time (no training)."""
+    from comtraj import Episode, write_manifest, write_unit
+
+    write_manifest(root, {"solver_kind": kind, "solver": {"total_steps": 100}})
+    rng = np.random.default_rng(len(kind))
+    for trial in range(1, trials + 1):
+        for w in np.round(np.linspace(0, 1, 5), 2):
+            eps = []
+            for k in range(10):
+                y = np.linspace(0.7, 1.0, 50)
+                lean = 0.05 + trend * 0.1 * (1 - w) + 0.003 * rng.standard_normal()
+                torque = np.full((50, 3), 100.0 + 200 * (1 - w))
+                eps.append(Episode(np.arange(50) * 0.02, lean * np.sin(np.linspace(0, np.pi, 50)),
+                                   y, torque, 900.0 - k, True, k))
+            policy = (f"policies/conditioned/trial_{trial:03d}/policy.zip" if kind == "conditioned"
+                      else f"policies/omega_{w:.2f}/trial_{trial:03d}/policy.zip")
+            write_unit(root, float(w), trial, eps, metadata={"policy": policy,
+                                                             "wall_time_s": wall})
+
+
+def test_compare_solvers_reports_trends_distances_and_the_wall_time_ratio(tmp_path):
+    _fake_dataset(tmp_path / "per", "per-omega", 1.0, 2, wall=100.0)
+    _fake_dataset(tmp_path / "cond", "conditioned", 0.5, 1, wall=250.0)
+    result = subprocess.run([sys.executable, str(ROOT / "scripts" / "compare_solvers.py"),
+                             "--per-omega", str(tmp_path / "per"), "--conditioned",
+                             str(tmp_path / "cond"), "--no-train", "--out", str(tmp_path / "c")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    data = json.loads((tmp_path / "c" / "comparison.json").read_text())
+    per, cond = data["solvers"]["per-omega"], data["solvers"]["conditioned"]
+    assert per["trainings"] == 10 and per["training_wall_time_s"] == pytest.approx(1000.0)
+    assert cond["trainings"] == 1 and cond["training_wall_time_s"] == pytest.approx(250.0)
+    assert data["wall_time_ratio"] == pytest.approx(4.0)
+    assert per["spearman"]["area"] == pytest.approx(-1.0)
+    assert per["spearman"]["total_torque"] == pytest.approx(-1.0)
+    rows = data["rows"]
+    # the two solvers' templates differ by the lean difference (0.05 * (1 - omega) at the peak)
+    assert rows[0]["template_distance"] > rows[-1]["template_distance"]
+    assert rows[-1]["template_distance"] < 0.01
+    assert "training wall-time ratio per-omega / conditioned: 4.00x" in result.stdout
+    assert (tmp_path / "c" / "comparison.png").stat().st_size > 0

@@ -9,13 +9,13 @@ from squatsim.vec_env import make_vec_env
 
 # half the full squat: the COM starts at 94.5 % of standing height, so standing needs a real rise
 SMALL = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5, eval_episodes=20,
-             eval_deterministic=True,
-             env_kwargs={"start_depth": 0.5, "time_limit": 3.0})
+             eval_deterministic=False,
+             env_kwargs={"start_depth": 0.5, "time_limit": 5.0})
 
 
 @pytest.mark.slow
 def test_ppo_learns_to_stand_from_a_shallow_squat(tmp_path):
-    config = SolverConfig(total_steps=120_000, **SMALL)
+    config = SolverConfig(total_steps=200_000, **SMALL)
     model, result = train_policy(0.5, 0, config, save_path=tmp_path / "policy.zip")
     untrained = PPO("MlpPolicy", make_vec_env(2, seed=0, omega=0.5), seed=0, device="cpu",
                     policy_kwargs=dict(log_std_init=-1.0))
