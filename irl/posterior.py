@@ -206,6 +206,9 @@ class KernelConfig:
             most ``max_nodes`` of them (a grid bank), else the thesis grid 0, 0.1, ..., 1.
         max_nodes: see ``template_grid``.
         reduction: eq-15 distance reduction, as in :class:`irl.tm.TMConfig`.
+        node_prior: ``"bank"`` weights each template by its share of the simulations (the
+            prior the bank was drawn from, e.g. a uniform prior thinned by failed rollouts), so
+            ``w_j ~ n_j exp(-k d_j)``; ``"uniform"`` is IRL-TM's plain softmax.
         n_folds: cross-validation folds (whole groups kept together).
         n_cells: cells of the output :class:`OmegaPosterior`.
         seed: fold assignment seed.
@@ -216,11 +219,14 @@ class KernelConfig:
     template_grid: tuple[float, ...] | None = None
     max_nodes: int = 21
     reduction: str = "mean"
+    node_prior: str = "bank"
     n_folds: int = 5
     n_cells: int = N_CELLS
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if self.node_prior not in ("bank", "uniform"):
+            raise ValueError(f"node_prior must be 'bank' or 'uniform', got {self.node_prior!r}")
         if not self.k_grid or min(self.k_grid) <= 0 or (self.k is not None and self.k <= 0):
             raise ValueError(f"k_grid and k must be positive, got {self.k_grid}, {self.k}")
         if self.template_grid is not None:
@@ -264,6 +270,13 @@ class KernelPosterior:
     templates_: np.ndarray | None = None
     k_: float | None = None
     cv_log_score_: np.ndarray | None = None  # mean held-out log density per k in k_grid
+    prior_: np.ndarray | None = None  # weight of each template node before the data
+
+    def _node_prior(self, labels: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        if self.config.node_prior == "uniform":
+            return np.full(nodes.size, 1.0 / nodes.size)
+        counts = np.array([(labels == w).sum() for w in nodes], dtype=np.float64)
+        return counts / counts.sum()
 
     def grid_for(self, omega: np.ndarray) -> np.ndarray:
         """The template nodes used for simulations with these omegas (see ``template_grid``)."""
@@ -280,6 +293,7 @@ class KernelPosterior:
         self.nodes_, self.templates_ = build_templates(bank.X, labels)
         if self.nodes_.size < 2:
             raise ValueError("the kernel posterior needs simulations near >= 2 template omegas")
+        self.prior_ = self._node_prior(labels, self.nodes_)
         if self.config.k is not None:
             self.k_ = float(self.config.k)
         else:
@@ -298,8 +312,11 @@ class KernelPosterior:
             if tw.size < 2:
                 score[:, held] = np.log(1.0)  # one template: the prior (uniform density)
                 continue
+            train = np.ones(len(bank), dtype=bool)
+            train[held] = False
             B = hat_basis(tw, cfg.n_cells)[:, cell[held]].T  # (n_held, m)
-            W = softmax_weights(D, ks)  # (K, n_held, m)
+            W = softmax_weights(D, ks) * self._node_prior(labels[train], tw)  # (K, n_held, m)
+            W /= W.sum(axis=2, keepdims=True)
             dens = np.einsum("knm,nm->kn", W, B) * cfg.n_cells
             score[:, held] = np.log(np.maximum(dens, 1e-300))
         return score.mean(axis=1)
@@ -312,7 +329,8 @@ class KernelPosterior:
         if X.shape[1] != self.templates_.shape[1]:
             raise ValueError(f"expected {self.templates_.shape[1]} points, got {X.shape[1]}")
         D = pairwise_similarity(X, self.templates_, reduction=self.config.reduction)
-        return softmax_weights(D, self.k_)
+        w = softmax_weights(D, self.k_) * self.prior_
+        return w / w.sum(axis=1, keepdims=True)
 
     def posterior(self, X: np.ndarray) -> OmegaPosterior:
         """Kernel posterior of each trajectory ``X (n, n_points)``."""
@@ -324,7 +342,8 @@ class KernelPosterior:
 
     def info(self) -> dict:
         """What was fitted (for reports)."""
-        return {"k": self.k_, "nodes": self.nodes_, "k_grid": list(self.config.k_grid),
+        return {"k": self.k_, "nodes": self.nodes_, "prior": self.prior_,
+                "k_grid": list(self.config.k_grid),
                 "cv_log_score": self.cv_log_score_, "config": asdict(self.config)}
 
 

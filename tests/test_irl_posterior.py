@@ -148,3 +148,20 @@ def test_calibration_detects_calibrated_and_overconfident(tmp_path):
     assert d["check"] == {"0.5": True, "0.9": True} and len(d["ranks"]) == 800
     png = plot_calibration([good, bad], tmp_path / "cal.png", synthetic=True)
     assert png.stat().st_size > 10_000
+
+
+def test_kernel_posterior_weights_templates_by_the_bank_prior():
+    """With trajectories that carry no omega information, the kernel posterior falls back on
+    the bank's omega distribution (here skewed by 'failed' low-omega rollouts), not a flat one."""
+    from irl.posterior import KernelConfig, KernelPosterior
+
+    rng = np.random.default_rng(0)
+    omega = rng.uniform(0, 1, 3000)
+    omega = omega[rng.uniform(0, 1, omega.size) < 0.2 + 0.8 * omega]  # fewer low omegas
+    X = rng.normal(0, 0.1, (omega.size, 60)) + np.linspace(0, 1, 60)
+    fitted = KernelPosterior().fit(omega, X)
+    flat = KernelPosterior(KernelConfig(node_prior="uniform")).fit(omega, X)
+    test = rng.normal(0, 0.1, (200, 60)) + np.linspace(0, 1, 60)
+    assert abs(fitted.predict(test).mean() - omega.mean()) < 0.03
+    assert abs(flat.predict(test).mean() - 0.5) < 0.03 < omega.mean() - 0.5
+    assert fitted.prior_[-1] > 2 * fitted.prior_[0]
