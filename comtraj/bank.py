@@ -14,16 +14,20 @@ On disk (format ``"comtraj-simulation-bank"``, version 1): ``PATH`` is an ``.npz
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from comtraj.dataset import DatasetError, TemplateDataset, _now, _write_json_atomic
+from comtraj.dataset import (
+    DatasetError,
+    TemplateDataset,
+    _now,
+    _write_json_atomic,
+    atomic_file,
+    read_format_json,
+)
 
 BANK_FORMAT = "comtraj-simulation-bank"
 BANK_VERSION = 1
@@ -129,15 +133,8 @@ class SimulationBank:
         arrays = {"omega": self.omega, "X": self.X}
         if self.group is not None:
             arrays["group"] = self.group
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_file(path, "wb") as fh:
+            np.savez(fh, **arrays)
         return path
 
 
@@ -147,18 +144,7 @@ def load_bank(path: str | Path) -> SimulationBank:
     mp = _meta_path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: simulation bank not found")
-    try:
-        info = json.loads(mp.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatasetError(f"{mp}: missing (the bank's meta file)") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{mp}: cannot read ({exc})") from exc
-    if not isinstance(info, dict) or info.get("format") != BANK_FORMAT:
-        got = info.get("format") if isinstance(info, dict) else type(info).__name__
-        raise DatasetError(f"{mp}: field 'format' is {got!r}, expected {BANK_FORMAT!r}")
-    if info.get("version") != BANK_VERSION:
-        raise DatasetError(f"{mp}: field 'version' is {info.get('version')!r}, this code reads "
-                           f"version {BANK_VERSION}")
+    info = read_format_json(mp, BANK_FORMAT, BANK_VERSION, "the bank's meta file")
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}

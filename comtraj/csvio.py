@@ -196,8 +196,7 @@ def write_csv(
     1-based position. Values are written with full float precision (``repr``), so reading back
     (in m) gives identical arrays. Written atomically (temporary file then ``os.replace``).
     """
-    import os
-    import tempfile
+    from comtraj.dataset import atomic_file
 
     if units not in _UNIT_SCALE:
         raise ValueError(f"units must be 'm' or 'mm', got {units!r}")
@@ -209,28 +208,21 @@ def write_csv(
         if len(cols) != len(trajs):
             raise ValueError(f"extra column {name!r}: need one array per trajectory")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(["subject", "trial", "time", "com_x", "com_y", *extra])
-            for k, tr in enumerate(trajs):
-                subject = tr.subject if tr.subject is not None else path.stem
-                trial = tr.trial if tr.trial is not None else k + 1
-                for i in range(len(tr)):
-                    w.writerow(
-                        [
-                            subject,
-                            trial,
-                            repr(float(tr.time[i])),
-                            repr(float(tr.com_x[i] * scale)),
-                            repr(float(tr.com_y[i] * scale)),
-                            *(repr(float(extra[n][k][i])) for n in extra),
-                        ]
-                    )
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["subject", "trial", "time", "com_x", "com_y", *extra])
+        for k, tr in enumerate(trajs):
+            subject = tr.subject if tr.subject is not None else path.stem
+            trial = tr.trial if tr.trial is not None else k + 1
+            for i in range(len(tr)):
+                w.writerow(
+                    [
+                        subject,
+                        trial,
+                        repr(float(tr.time[i])),
+                        repr(float(tr.com_x[i] * scale)),
+                        repr(float(tr.com_y[i] * scale)),
+                        *(repr(float(extra[n][k][i])) for n in extra),
+                    ]
+                )
     return path

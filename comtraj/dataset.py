@@ -35,6 +35,7 @@ still be read) but is excluded from :meth:`TemplateDataset.trial_trajectories`,
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import os
@@ -161,18 +162,44 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def _write_json_atomic(path: Path, obj: Any) -> None:
+@contextlib.contextmanager
+def atomic_file(path: Path, mode: str = "w", **open_kwargs: Any):
+    """Open a temporary file beside ``path`` and rename it onto ``path`` when the block ends
+    without error, so a reader never sees a partial file (the temporary one goes on error)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=2, sort_keys=True, default=_json_default)
-            fh.write("\n")
+        with os.fdopen(fd, mode, **open_kwargs) as fh:
+            yield fh
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _write_json_atomic(path: Path, obj: Any) -> None:
+    with atomic_file(path, "w", encoding="utf-8") as fh:
+        json.dump(obj, fh, indent=2, sort_keys=True, default=_json_default)
+        fh.write("\n")
+
+
+def read_format_json(path: Path, format_name: str, version: int, what: str) -> dict:
+    """A JSON header with ``format`` and ``version`` fields, checked; one-line ``DatasetError``
+    naming the file otherwise (``what`` says what a missing file should have been)."""
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing ({what})") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path}: cannot read ({exc})") from exc
+    if not isinstance(info, dict) or info.get("format") != format_name:
+        got = info.get("format") if isinstance(info, dict) else type(info).__name__
+        raise DatasetError(f"{path}: format is {got!r}, expected {format_name!r}")
+    if info.get("version") != version:
+        raise DatasetError(f"{path}: unsupported version {info.get('version')!r} (this code "
+                           f"reads version {version})")
+    return info
 
 
 def library_versions(extra: dict[str, str] | None = None) -> dict[str, str]:
@@ -439,20 +466,7 @@ def load_dataset(root: str | Path) -> TemplateDataset:
     mf = root / MANIFEST
     if not root.is_dir():
         raise DatasetError(f"{root}: template dataset directory not found")
-    try:
-        manifest = json.loads(mf.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatasetError(f"{mf}: missing (not a template dataset?)") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{mf}: cannot read ({exc})") from exc
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_NAME:
-        got = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
-        raise DatasetError(f"{mf}: format is {got!r}, expected {FORMAT_NAME!r}")
-    if manifest.get("version") != FORMAT_VERSION:
-        raise DatasetError(
-            f"{mf}: unsupported version {manifest.get('version')!r} (this code reads "
-            f"version {FORMAT_VERSION})"
-        )
+    manifest = read_format_json(mf, FORMAT_NAME, FORMAT_VERSION, "not a template dataset?")
     units = []
     udir = root / UNITS_DIR
     if udir.is_dir():

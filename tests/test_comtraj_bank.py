@@ -54,7 +54,7 @@ def test_load_errors_name_file_and_field(tmp_path):
     with pytest.raises(DatasetError, match=r"b.npz.json: missing"):
         load_bank(path)
     (tmp_path / "b.npz.json").write_text(json.dumps({**meta, "version": 9}))
-    with pytest.raises(DatasetError, match="field 'version' is 9"):
+    with pytest.raises(DatasetError, match="unsupported version 9"):
         load_bank(path)
     (tmp_path / "b.npz.json").write_text(json.dumps(meta))
     bad = {"omega": np.array([0.2, -0.1]), "X": np.zeros((2, 60)), "group": np.array([0, 1])}
