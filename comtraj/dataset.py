@@ -421,12 +421,7 @@ class TemplateUnit:
 
 def _load_unit(path: Path) -> TemplateUnit:
     uj = path / "unit.json"
-    try:
-        info = json.loads(uj.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatasetError(f"{uj}: missing (incomplete unit?)") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{uj}: cannot read ({exc})") from exc
+    info = read_format_json(uj, FORMAT_NAME, FORMAT_VERSION, "incomplete unit?")
     for key in ("omega", "trial", "n_episodes", "success_rate", "n_points"):
         if key not in info:
             raise DatasetError(f"{uj}: missing key {key!r}")
