@@ -65,12 +65,14 @@ def _checked(omega, X, group, where: str) -> tuple[np.ndarray, np.ndarray, np.nd
 
 @dataclass(frozen=True, eq=False)
 class SimulationBank:
-    """Simulated pairs ``omega (n,)``, ``X (n, n_points)`` [, ``group (n,)``] plus ``meta``."""
+    """Simulated pairs ``omega (n,)``, ``X (n, n_points)`` [, ``group (n,)``] plus ``meta``;
+    optionally ``duration (n,)``, each rise's duration in seconds (the path ``X`` has no time)."""
 
     omega: np.ndarray
     X: np.ndarray
     group: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    duration: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         om, X, g = _checked(self.omega, self.X, self.group, "SimulationBank")
@@ -81,6 +83,17 @@ class SimulationBank:
         object.__setattr__(self, "X", X)
         object.__setattr__(self, "group", g)
         object.__setattr__(self, "meta", dict(self.meta))
+        if self.duration is not None:
+            d = np.array(self.duration, dtype=np.float64)
+            if d.shape != om.shape:
+                raise DatasetError(f"SimulationBank: field 'duration': shape {d.shape}, "
+                                   f"expected {om.shape}")
+            bad = np.flatnonzero(~(np.isfinite(d) & (d > 0)))
+            if bad.size:
+                raise DatasetError(f"SimulationBank: field 'duration': row {bad[0]} is "
+                                   f"{d[bad[0]]:g}, need a positive number of seconds")
+            d.setflags(write=False)
+            object.__setattr__(self, "duration", d)
 
     def __len__(self) -> int:
         return int(self.X.shape[0])
@@ -98,7 +111,17 @@ class SimulationBank:
         """Rows ``index`` (indices or boolean mask) as a new bank with the same meta."""
         index = np.asarray(index)
         g = None if self.group is None else self.group[index]
-        return SimulationBank(self.omega[index], self.X[index], g, self.meta)
+        d = None if self.duration is None else self.duration[index]
+        return SimulationBank(self.omega[index], self.X[index], g, self.meta, d)
+
+    def with_duration_feature(self) -> SimulationBank:
+        """The bank with ``log(duration)`` appended to every row of ``X`` (for estimators that
+        may use the rise's timing as well as its path)."""
+        if self.duration is None:
+            raise DatasetError("SimulationBank: field 'duration' is missing (needed for the "
+                               "duration feature)")
+        return SimulationBank(self.omega, np.c_[self.X, np.log(self.duration)], self.group,
+                              self.meta, self.duration)
 
     @classmethod
     def from_dataset(cls, ds: TemplateDataset, level: str = "episode") -> SimulationBank:
@@ -128,11 +151,14 @@ class SimulationBank:
         path.parent.mkdir(parents=True, exist_ok=True)
         info = {"format": BANK_FORMAT, "version": BANK_VERSION, "n": len(self),
                 "n_points": self.n_points, "has_group": self.group is not None,
+                "has_duration": self.duration is not None,
                 "created": _now(), "meta": self.meta}
         _write_json_atomic(_meta_path(path), info)
         arrays = {"omega": self.omega, "X": self.X}
         if self.group is not None:
             arrays["group"] = self.group
+        if self.duration is not None:
+            arrays["duration"] = self.duration
         with atomic_file(path, "wb") as fh:
             np.savez(fh, **arrays)
         return path
@@ -155,8 +181,13 @@ def load_bank(path: str | Path) -> SimulationBank:
             raise DatasetError(f"{path}: field '{name}' missing")
     if info.get("has_group") and "group" not in arrays:
         raise DatasetError(f"{path}: field 'group' missing (the meta file says it exists)")
+    if info.get("has_duration") and "duration" not in arrays:
+        raise DatasetError(f"{path}: field 'duration' missing (the meta file says it exists)")
     om, X, g = _checked(arrays["omega"], arrays["X"], arrays.get("group"), str(path))
-    return SimulationBank(om, X, g, dict(info.get("meta") or {}))
+    try:
+        return SimulationBank(om, X, g, dict(info.get("meta") or {}), arrays.get("duration"))
+    except DatasetError as exc:
+        raise DatasetError(str(exc).replace("SimulationBank", str(path), 1)) from None
 
 
 def _meta_path(path: Path) -> Path:

@@ -136,8 +136,9 @@ def recovery_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
                    help="training budgets (smoke: seconds, for tests)")
-    p.add_argument("--methods", default="tm,kernel,dann,npe",
-                   help="comma list of tm, kernel, dann, npe")
+    p.add_argument("--methods", default="tm,kernel,dann,npe,npe_time",
+                   help="comma list of tm, kernel, dann, npe, npe_time (the NPE also given "
+                        "the rise duration; skipped for banks without durations)")
     p.add_argument("--holdout", type=float, default=0.2,
                    help="share of the training bank held out for calibration")
     p.add_argument("--seed", type=int, default=0)

@@ -42,8 +42,10 @@ from irl.report import write_json
 from irl.tm import TemplateMatcher, TMConfig
 
 METHODS = {"tm": "IRL-TM", "kernel": "IRL-TM kernel posterior", "dann": "IRL-DANN",
-           "npe": "NPE"}
-POSTERIOR_METHODS = ("kernel", "npe")
+           "npe": "NPE", "npe_time": "NPE (path + duration)"}
+POSTERIOR_METHODS = ("kernel", "npe", "npe_time")
+# beyond the thesis: the NPE also given log(rise duration), when both banks record durations
+NEEDS_DURATION = ("npe_time",)
 SYNTHETIC_BANNER = "*** SYNTHETIC banks (irl.synthetic): results demonstrate the code only ***"
 
 
@@ -213,23 +215,29 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
     calib: dict[str, CalibrationResult] = {}
     fitted: dict[str, dict] = {}
     wall: dict[str, float] = {}
+    timed = train.duration is not None and test.duration is not None
     for m in cfg.methods:
+        if m in NEEDS_DURATION and not timed:
+            log(f"{METHODS[m]}: skipped (the banks record no rise durations)")
+            continue
         t0 = time.perf_counter()
         log(f"{METHODS[m]}: fitting on {len(fit)} simulations ...")
         if m in POSTERIOR_METHODS:
+            f_, h_, t_ = ((b.with_duration_feature() for b in (fit, hold, test))
+                          if m in NEEDS_DURATION else (fit, hold, test))
             if m == "kernel":
-                est = KernelPosterior(replace(cfg.kernel, seed=cfg.seed)).fit(fit)
+                est = KernelPosterior(replace(cfg.kernel, seed=cfg.seed)).fit(f_)
                 fitted[m] = est.info()
             else:
                 npe_cfg = replace(cfg.npe, seed=cfg.seed,
-                                  trunk=replace(cfg.npe.trunk, n_points=train.n_points))
-                est = NPE(npe_cfg).fit(fit)
+                                  trunk=replace(cfg.npe.trunk, n_points=f_.n_points))
+                est = NPE(npe_cfg).fit(f_)
                 fitted[m] = dict(est.info)
-            post = est.posterior(test.X)
+            post = est.posterior(t_.X)
             lo, hi = post.interval(cfg.level)
             estimates[m] = {"mean": post.mean, "map": post.map, "lo": lo, "hi": hi}
             if not grid:
-                calib[m] = calibrate(est.posterior(hold.X), hold.omega, method=METHODS[m],
+                calib[m] = calibrate(est.posterior(h_.X), hold.omega, method=METHODS[m],
                                      n_samples=cfg.n_sbc_samples, tol=cfg.tol,
                                      rng=np.random.default_rng(cfg.seed + 1))
         elif m == "tm":

@@ -47,7 +47,8 @@ def simulate_bank(
 
     Episodes are split evenly over the policies; only successful, usable episodes are kept.
     Every rollout is an independent draw from the (fixed) simulator, so each is its own
-    ``group``; which policy played it is in ``meta["policy_trial"]``.
+    ``group``; which policy played it is in ``meta["policy_trial"]``; ``duration`` is the time
+    from the start of the rise to the success criterion (s).
     """
     from stable_baselines3 import PPO
 
@@ -56,7 +57,7 @@ def simulate_bank(
         raise ValueError("omegas: need a non-empty 1-D array in [0, 1]")
     paths, solver = conditioned_policies(templates)
     env_kwargs = conditioned_env_kwargs(solver)
-    keep_w, keep_x, keep_g = [], [], []
+    keep_w, keep_x, keep_g, keep_d = [], [], [], []
     counts = {"episodes": 0, "success": 0, "usable": 0}
     for k, path in enumerate(paths):
         trial = int(path.parent.name.split("_")[1])
@@ -78,6 +79,7 @@ def simulate_bank(
                 counts["usable"] += 1
                 keep_w.append(wi)
                 keep_g.append(trial)
+                keep_d.append(float(ep.time[-1]))
     if not keep_w:
         raise ValueError(f"{templates}: no successful episode to put in the bank")
     meta = {"source": "squatsim conditioned policies", "templates": str(templates),
@@ -85,4 +87,5 @@ def simulate_bank(
             "solver": solver.to_dict(), "counts": counts, "synthetic": False}
     meta["policy_trial"] = [int(g) for g in keep_g]
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
-                          group=np.arange(len(keep_w), dtype=np.int64), meta=meta)
+                          group=np.arange(len(keep_w), dtype=np.int64), meta=meta,
+                          duration=np.array(keep_d))

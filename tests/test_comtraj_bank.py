@@ -88,3 +88,13 @@ def test_from_template_dataset(tmp_path):
     assert np.unique(ep.group).size == 4 and ep.synthetic  # one group per (omega, trial) unit
     tr = SimulationBank.from_dataset(ds, level="trial")
     assert len(tr) == 4 and np.array_equal(tr.group, np.arange(4))
+
+
+def test_durations_are_validated():
+    X = np.zeros((2, 60))
+    with pytest.raises(DatasetError, match="field 'duration': row 1 is -1"):
+        SimulationBank(np.array([0.2, 0.4]), X, duration=np.array([1.0, -1.0]))
+    with pytest.raises(DatasetError, match="field 'duration': shape"):
+        SimulationBank(np.array([0.2, 0.4]), X, duration=np.array([1.0]))
+    with pytest.raises(DatasetError, match="field 'duration' is missing"):
+        SimulationBank(np.array([0.2, 0.4]), X).with_duration_feature()

@@ -57,3 +57,28 @@ def test_grid_bank_skips_calibration_and_distinguishability():
     om, A = distinguishability(test.X, test.omega)
     assert A[0, 2] == 1.0 and A[0, 1] < A[0, 2] and np.all(np.diag(A) == 0.5)
     assert res.confusion("tm").sum(axis=1) == pytest.approx(np.ones(3))
+
+
+def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_path):
+    """Banks whose paths are pure noise but whose rise durations shrink with omega: only the
+    NPE given the duration recovers omega; banks without durations skip that method."""
+    from comtraj import SimulationBank, load_bank
+
+    rng = np.random.default_rng(0)
+
+    def bank(omega):
+        X = rng.normal(0, 0.05, (omega.size, 60)) + np.sin(np.linspace(0, np.pi, 60))
+        return SimulationBank(omega, X, np.arange(omega.size), {"synthetic": True},
+                              duration=np.exp(1.2 - omega + rng.normal(0, 0.05, omega.size)))
+
+    train = bank(rng.uniform(0, 1, 1500))
+    test = bank(np.repeat([0.1, 0.5, 0.9], 30))
+    cfg = replace(PRESETS["smoke"], methods=("npe", "npe_time"))
+    res = run_recovery(train, test, cfg).summary()
+    assert res["npe_time"]["r2"] > 0.8 and res["npe"]["r2"] < 0.3
+    saved = load_bank(train.save(tmp_path / "b.npz"))
+    np.testing.assert_array_equal(saved.duration, train.duration)
+    assert train.with_duration_feature().n_points == 61
+    plain = run_recovery(synthetic_bank(rng.uniform(0, 1, 300), seed=1),
+                         synthetic_bank(np.repeat([0.2, 0.8], 10), seed=2), cfg)
+    assert list(plain.estimates) == ["npe"]
