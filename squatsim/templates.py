@@ -326,8 +326,6 @@ def generate_templates(
 
     root = Path(root)
     solver_kind = solver
-    if solver_kind not in SOLVERS:
-        raise OptionError(f"--solver: must be one of {', '.join(SOLVERS)}, got {solver_kind!r}")
     omegas, trials, solver_cfg = run_config(preset, omegas, trials, steps, solver_kind)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind)
@@ -342,14 +340,13 @@ def generate_templates(
                "failed": [], "interrupted": False}
     if not pending:
         return summary
-    solver = solver_cfg
-    bar = tqdm(total=len(pending) * solver.total_steps, unit="step", unit_scale=True,
+    bar = tqdm(total=len(pending) * solver_cfg.total_steps, unit="step", unit_scale=True,
                desc=f"templates 0/{len(pending)} units", disable=not show_progress,
                file=sys.stderr, smoothing=0.05)
     t0 = time.time()
     try:
         runner = _run_ray if backend == "ray" else _run_local
-        for unit, outcome in runner(str(root), pending, solver, workers, bar):
+        for unit, outcome in runner(str(root), pending, solver_cfg, workers, bar):
             if isinstance(outcome, BaseException):
                 summary["failed"].append({"omega": unit.omega, "trial": unit.trial,
                                           "label": unit.label,

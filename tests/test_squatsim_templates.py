@@ -28,6 +28,7 @@ def _script(*args, timeout=300):
     (["--trials", "0"], "--trials: must be >= 1"),
     (["--steps", "0"], "--steps: must be >= 1"),
     (["--backend", "slurm"], "--backend: must be 'local' or 'ray'"),
+    (["--solver", "joint"], "--solver: must be one of per-omega, conditioned"),
 ])
 def test_bad_options_fail_fast_with_one_line(tmp_path, args, message):
     result = _script("--out", str(tmp_path / "t"), *args, timeout=60)
