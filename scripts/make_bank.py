@@ -46,6 +46,11 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:
             print(f"error: --omegas: not a comma list of numbers: {a.omegas!r}", file=sys.stderr)
             return 2
+        outside = [v for v in values if not 0.0 <= v <= 1.0]
+        if outside or not values:
+            print(f"error: --omegas: {outside[0] if outside else a.omegas!r} is outside [0, 1]"
+                  if outside else "error: --omegas: give one or more values", file=sys.stderr)
+            return 2
         if a.per_omega < 1:
             print(f"error: --per-omega: must be >= 1, got {a.per_omega}", file=sys.stderr)
             return 2

@@ -174,3 +174,18 @@ def test_compare_solvers_reports_trends_distances_and_the_wall_time_ratio(tmp_pa
     assert rows[-1]["template_distance"] < 0.01
     assert "training wall-time ratio per-omega / conditioned: 4.00x" in result.stdout
     assert (tmp_path / "c" / "comparison.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--omegas", "0.2,1.5"], "--omegas: 1.5 is outside [0, 1]"),
+    (["--omegas", "0.2,abc"], "--omegas: not a comma list of numbers"),
+    (["--prior", "0"], "--prior: must be >= 1"),
+    ([], "give exactly one of --prior N and --omegas LIST"),
+])
+def test_make_bank_option_errors_are_one_line(tmp_path, args, message):
+    result = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_bank.py"),
+                             "--templates", str(tmp_path), "--out", str(tmp_path / "b.npz"),
+                             *args], capture_output=True, text=True, timeout=120)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and message in lines[0]
+    assert not (tmp_path / "b.npz").exists()
