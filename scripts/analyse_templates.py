@@ -43,6 +43,10 @@ def main(argv: list[str] | None = None) -> int:
         verdict = "holds" if result["passes"] else "does NOT hold"
     print(f"Spearman(area, omega) = {rho['area']:.3f}; Spearman(total torque, omega) = "
           f"{rho['total_torque']:.3f}; validation (both <= {SPEARMAN_BAR}) {verdict}")
+    if result["neighbour_policies"]:
+        print(f"policy pool: {result['neighbour_policies']} of {result['units']} units use the "
+              f"policy of a neighbouring omega, which earned more of their own reward "
+              f"(column policy_omega of unit_metrics.csv)")
     if args.videos:
         omegas = [float(v) for v in args.video_omegas.split(",")] if args.video_omegas else None
         for path in render_omega_videos(args.templates, args.out, omegas):

@@ -35,6 +35,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", default="per-omega",
                         help=f"{' or '.join(SOLVERS)}: one training per (omega, trial), or one "
                              "omega-conditioned training per trial")
+    parser.add_argument("--pool-radius", type=float, dest="pool_radius",
+                        help="per-omega solver: a unit may use the same trial's policy trained "
+                             "at an omega this close if it earns more of the unit's own reward "
+                             "(default: preset's, 0.1; 0 = each unit's own policy)")
     parser.add_argument("--workers", type=int, help="parallel trainings (default: all cores)")
     parser.add_argument("--backend", default="local", help="local (default) or ray")
     parser.add_argument("--seed", type=int, default=0)
@@ -45,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = generate_templates(
             args.out, preset=args.preset, omegas=args.omegas, trials=args.trials,
             steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
-            show_progress=not args.quiet, solver=args.solver)
+            show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -55,8 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps({k: v for k, v in summary.items() if k != "finished"} |
                      {"finished": len(done)}, indent=None))
     for unit in done:
+        src = unit.get("policy_omega")
+        via = "" if src is None or src == unit["omega"] else f", policy of omega={src:.2f}"
         print(f"{unit['label']}: eval success {unit['success_rate']:.2f} "
-              f"({unit['wall_time_s']:.0f} s)")
+              f"({unit['wall_time_s']:.0f} s{via})")
     if summary["interrupted"]:
         print("interrupted: finished units are on disk; re-run the same command to resume",
               file=sys.stderr)

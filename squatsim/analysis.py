@@ -40,10 +40,12 @@ def unit_metrics(dataset: TemplateDataset) -> list[dict]:
     episode has NaN area and torque (it still counts in the omega's success rate)."""
     rows = []
     for unit in dataset.units:
+        # the omega its policy was trained at (another one when the policy pool chose so)
+        source = float(unit.metadata.get("selection", {}).get("policy_omega", unit.omega))
         if unit.mean is None:
             rows.append({"omega": unit.omega, "trial": unit.trial, "area": float("nan"),
                          "total_torque": float("nan"), "success_rate": unit.success_rate,
-                         "n_top": 0})
+                         "n_top": 0, "policy_omega": source})
             continue
         top = unit.processed()["topk_index"]
         episodes = unit.episodes()
@@ -52,7 +54,8 @@ def unit_metrics(dataset: TemplateDataset) -> list[dict]:
         rows.append({"omega": unit.omega, "trial": unit.trial,
                      "area": float(np.mean(area(unit.top_k_trajectories))),
                      "total_torque": float(np.mean(torque)),
-                     "success_rate": unit.success_rate, "n_top": unit.n_top})
+                     "success_rate": unit.success_rate, "n_top": unit.n_top,
+                     "policy_omega": source})
     return rows
 
 
@@ -132,6 +135,8 @@ def analyse(templates: str | Path, out: str | Path) -> dict:
     fig.savefig(out / "fig13_area_torque.png", dpi=120)
     plt.close(fig)
     return {"summary": summary, "spearman": trends,
+            "neighbour_policies": sum(r["policy_omega"] != r["omega"] for r in rows),
+            "units": len(rows),
             "passes": bool(trends["area"] <= SPEARMAN_BAR
                            and trends["total_torque"] <= SPEARMAN_BAR)}
 

@@ -20,8 +20,13 @@ from squatsim.analysis import spearman_trends, summarise, unit_metrics, write_ro
 
 
 def training_wall_time(ds: TemplateDataset) -> tuple[float, int]:
-    """Sum of the wall times of the distinct trainings behind a dataset, and their number."""
-    walls = {u.metadata.get("policy", f"{u.omega}/{u.trial}"): u.metadata.get("wall_time_s")
+    """Sum of the wall times of the distinct trainings behind a dataset, and their number.
+
+    Units sharing a policy share its training (the conditioned solver), except with the policy
+    pool, where every unit trained its own policy and may only be evaluated with another's.
+    """
+    walls = {(f"{u.omega}/{u.trial}" if "selection" in u.metadata
+              else u.metadata.get("policy", f"{u.omega}/{u.trial}")): u.metadata.get("wall_time_s")
              for u in ds.units}
     known = [float(w) for w in walls.values() if w is not None]
     return float(np.sum(known)), len(known)

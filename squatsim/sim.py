@@ -16,6 +16,9 @@ import numpy as np
 from squatsim.body import REFERENCE_BODY, BodyModel
 from squatsim.model import TIMESTEP, build_model
 
+_BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+              mujoco.mjtWarning.mjWARN_BADQACC)
+
 
 class BatchedSquatSim:
     """``n`` copies of a body stepped together; state arrays have a leading axis of size n."""
@@ -46,6 +49,7 @@ class BatchedSquatSim:
         self.head_site = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE,
                                    ("" if n == 1 else f"b{i}_") + "head_top") for i in range(n)])
         self.perturbation = np.zeros(n)
+        self.diverged_steps = 0  # steps in which some copy blew up (MuJoCo's counts are reset)
         self._bind_views()
         self.forward()
 
@@ -90,27 +94,65 @@ class BatchedSquatSim:
         """Hold normalised torques ``action`` (n, 3) in [-1, 1] for ``frame_skip`` substeps.
 
         Returns a boolean array marking copies whose state diverged (non-finite). MuJoCo resets
-        the whole model when any state blows up, so then every copy is marked.
+        the whole model when any state blows up; the step is then redone from the saved state
+        with the diverging copies found by bisection and parked, so only they are marked and
+        every other copy's step is exactly what it would have been alone.
         """
         self.ctrl[:] = action
-        m, d = self.model, self.data
         diverged = ~(np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1))
         if diverged.any():
             return diverged
-        before = self._bad_state_warnings()
+        start = (self.qpos.copy(), self.qvel.copy(), self.data.time)
+        if self._substeps():
+            self.diverged_steps += 1
+            diverged = self._isolate(np.array(action, dtype=float), start)
+        return diverged
+
+    def _substeps(self) -> bool:
+        """Integrate ``frame_skip`` substeps; True if MuJoCo reported a bad state (and reset)."""
+        m, d = self.model, self.data
+        # MuJoCo's reset clears the warning statistics before it counts the warning, so a
+        # count compared with an earlier count misses every blow-up after the first: start at 0
+        for k in _BAD_STATE:
+            d.warning[k].number = 0
         for _ in range(self.frame_skip):
             self._apply_perturbation()
             mujoco.mj_step2(m, d)
             mujoco.mj_step1(m, d)
             mujoco.mj_subtreeVel(m, d)
-        if self._bad_state_warnings() != before:
-            diverged[:] = True
-        return diverged
+        return any(d.warning[k].number for k in _BAD_STATE)
 
-    def _bad_state_warnings(self) -> int:
-        w, kind = self.data.warning, mujoco.mjtWarning
-        bad = (kind.mjWARN_BADQPOS, kind.mjWARN_BADQVEL, kind.mjWARN_BADQACC)
-        return sum(w[k].number for k in bad)
+    def _isolate(self, action: np.ndarray, start: tuple) -> np.ndarray:
+        """The copies that blow up in this step (bodies are independent, so a set that blows up
+        has a culprit in one of its halves); the others are left stepped, the culprits parked."""
+        bad = np.zeros(self.n, dtype=bool)
+        while True:
+            suspects = np.flatnonzero(~bad)
+            while len(suspects) > 1:
+                half = suspects[: len(suspects) // 2]
+                active = np.zeros(self.n, dtype=bool)
+                active[half] = True
+                suspects = half if self._replay(action, start, active) \
+                    else suspects[len(suspects) // 2:]
+            bad[suspects] = True
+            if bad.all() or not self._replay(action, start, ~bad):
+                return bad
+
+    def _replay(self, action: np.ndarray, start: tuple, active: np.ndarray) -> bool:
+        """Redo the step from ``start`` with the inactive copies parked (at rest, no torque);
+        True if it blew up again. MuJoCo's warning printout is muted for these replays."""
+        qpos, qvel, time = start
+        self.qpos[:], self.qvel[:] = qpos, qvel
+        self.qvel[~active] = 0.0
+        self.ctrl[:] = np.where(active[:, None], action, 0.0)
+        self.data.time = time
+        self.forward()
+        printer = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(lambda message: None)
+        try:
+            return self._substeps()
+        finally:
+            mujoco.set_mju_user_warning(printer)
 
     # -- read-outs for the current state (valid after forward/step) --------------------------
     @property

@@ -127,9 +127,7 @@ def train_policy(
 
     ``progress(steps_done, total_steps)`` is called after every rollout.
     """
-    env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
-                       **config.env_kwargs)
-    model, curve, wall = _train_ppo(env, seed, config, save_path, progress)
+    model, curve, wall = train_only(omega, seed, config, save_path, progress)
     episodes = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
                                env_kwargs=config.env_kwargs,
                                deterministic=config.eval_deterministic)
@@ -138,6 +136,28 @@ def train_policy(
                             deterministic=not config.eval_deterministic)
     return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps),
                                  float(np.mean([e.success for e in other])))
+
+
+def train_only(
+    omega: float,
+    seed: int,
+    config: SolverConfig = SolverConfig(),
+    save_path: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[object, list[dict], float]:
+    """:func:`train_policy` without the evaluation: (model, learning curve, wall time s)."""
+    env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
+                       **config.env_kwargs)
+    return _train_ppo(env, seed, config, save_path, progress)
+
+
+def top_k_return(episodes: list[Episode], k: int = 10) -> float:
+    """Algorithm 4's ranking of a policy: the mean return of its top-``k`` successful episodes
+    with a usable path (``-inf`` when there are none)."""
+    from comtraj.dataset import process_episodes
+
+    top = process_episodes(episodes, top_k=k)["topk_index"]
+    return float(np.mean([episodes[i].episode_return for i in top])) if top.size else -np.inf
 
 
 def train_conditioned_policy(

@@ -5,6 +5,13 @@ format) before it counts as done; a re-run skips finished units, so an interrupt
 run loses nothing finished. Units run in parallel on local cores (spawned processes) or as Ray
 tasks on a cluster.
 
+Policy pool (per-omega solver): after every unit has trained, each (omega, trial) unit takes,
+from the policies of the same trial trained at omegas within ``pool_radius`` of its own (its
+own included), the one that earns the highest Algorithm-4 return under *its own* omega on fresh
+seeded episodes, and is evaluated with it. Independent PPO trainings often stall in a thin,
+fast rise that a neighbouring omega's policy beats on the unit's own reward; the pool keeps the
+best policy found for each reward. ``pool_radius=0`` is plain Algorithm 4 (own policy only).
+
 ``solver="conditioned"`` is the cheaper alternative: per trial, one omega-conditioned policy
 (omega drawn from [0, 1] in training, given as an input) is trained once and evaluated at every
 omega, which writes the same (omega, trial) units, so everything downstream reads it unchanged.
@@ -28,17 +35,20 @@ from squatsim.solver import SolverConfig
 
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
 SOLVERS = ("per-omega", "conditioned")
+DEFAULT_POOL_RADIUS = 0.1  # a unit may take the same trial's policy of an omega this close
 
 
 @dataclass(frozen=True)
 class Preset:
     """Budget of a template run; ``conditioned_steps`` is the budget of one omega-conditioned
-    training (it replaces a whole row of per-omega trainings)."""
+    training (it replaces a whole row of per-omega trainings); ``pool_radius`` is the per-omega
+    solver's policy pool (0: each unit keeps its own policy)."""
 
     omegas: tuple[float, ...]
     trials: int
     solver: SolverConfig
     conditioned_steps: int
+    pool_radius: float = DEFAULT_POOL_RADIUS
 
 
 PRESETS: dict[str, Preset] = {
@@ -56,17 +66,26 @@ class OptionError(ValueError):
 @dataclass(frozen=True)
 class Unit:
     """One training: an (omega, trial) unit, or (``omega=None``) an omega-conditioned training
-    of one trial that writes the units of every omega in ``eval_omegas``."""
+    of one trial that writes the units of every omega in ``eval_omegas``.
+
+    With a policy pool a per-omega unit runs as two jobs: ``stage=1`` trains and saves the
+    policy; ``stage=2`` picks the best of the policies trained at ``candidates`` (omegas of the
+    same trial, its own first) under its own omega, evaluates it and writes the unit.
+    ``stage=0`` does all of it with its own policy.
+    """
 
     omega: float | None
     trial: int
     seed: int
     eval_omegas: tuple[float, ...] = ()
+    stage: int = 0
+    candidates: tuple[float, ...] = ()
 
     @property
     def label(self) -> str:
         w = "conditioned" if self.omega is None else f"{self.omega:.2f}"
-        return f"omega={w} trial={self.trial}"
+        stage = f" stage={self.stage}" if self.stage else ""
+        return f"omega={w} trial={self.trial}{stage}"
 
     def outputs(self) -> list[tuple[float, int]]:
         """The (omega, trial) units this training writes."""
@@ -84,11 +103,27 @@ def plan_units(omegas: Sequence[float], trials: int, base_seed: int,
             for w in omegas for t in range(1, trials + 1)]
 
 
+def pool_stages(units: list[Unit], radius: float) -> tuple[list[Unit], list[Unit]]:
+    """The training and selection jobs of per-omega ``units`` with a policy pool of ``radius``:
+    each unit's candidates are the same trial's omegas within ``radius``, its own first, then
+    by distance."""
+    train = [replace(u, stage=1) for u in units]
+    select = []
+    for u in units:
+        near = sorted((v.omega for v in units if v.trial == u.trial and v.omega != u.omega
+                       and abs(v.omega - u.omega) <= radius + 1e-9),
+                      key=lambda w: (abs(w - u.omega), w))
+        select.append(replace(u, stage=2, candidates=(u.omega, *near)))
+    return train, select
+
+
 def validate_options(omegas: Sequence[float], trials: int, workers: int, backend: str,
-                     out: Path, solver: str = "per-omega") -> None:
+                     out: Path, solver: str = "per-omega", pool_radius: float = 0.0) -> None:
     """Raise :class:`OptionError` with a one-line message for any bad option."""
     if solver not in SOLVERS:
         raise OptionError(f"--solver: must be one of {', '.join(SOLVERS)}, got {solver!r}")
+    if not (np.isfinite(pool_radius) and 0.0 <= pool_radius <= 1.0):
+        raise OptionError(f"--pool-radius: must be in [0, 1], got {pool_radius!r}")
     for w in omegas:
         if not (isinstance(w, (int, float)) and np.isfinite(w) and 0.0 <= w <= 1.0):
             raise OptionError(f"--omegas: {w!r} is outside [0, 1]")
@@ -109,9 +144,11 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
         raise OptionError(f"--out: {out} is not writable ({err.strerror or err})") from err
 
 
-def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega"
-               ) -> tuple[tuple[float, ...], int, SolverConfig]:
-    """Resolve a preset and overrides into (omegas, trials, solver config)."""
+def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega",
+               pool_radius: float | None = None
+               ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
+    """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
+    policy pool belongs to the per-omega solver only (0 for the conditioned one)."""
     if preset not in PRESETS:
         raise OptionError(f"--preset: unknown preset {preset!r} (choose from "
                           f"{', '.join(PRESETS)})")
@@ -121,8 +158,12 @@ def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega
     if steps is None and solver_kind == "conditioned":
         steps = p.conditioned_steps
     solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
+    if solver_kind == "conditioned":
+        pool_radius = 0.0
+    elif pool_radius is None:
+        pool_radius = p.pool_radius
     return (tuple(omegas) if omegas is not None else p.omegas,
-            p.trials if trials is None else trials, solver)
+            p.trials if trials is None else trials, solver, float(pool_radius))
 
 
 def policy_dir(root: Path, unit: Unit) -> Path:
@@ -134,6 +175,10 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
     """Train, evaluate and write one unit; returns a summary. Safe to run in a worker process."""
     if unit.omega is None:
         return run_conditioned_unit(root, unit, solver, progress)
+    if unit.stage == 1:
+        return run_training_unit(root, unit, solver, progress)
+    if unit.stage == 2:
+        return run_selection_unit(root, unit, solver)
     from squatsim.solver import train_policy, write_learning_curve
 
     root_path = Path(root)
@@ -148,6 +193,94 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
             "wall_time_s": result.wall_time}
 
 
+TRAINING_RECORD = "training.json"
+
+
+def trained(root: Path, omega: float, trial: int) -> bool:
+    """Whether the policy of (omega, trial) is trained and saved (its record is written last)."""
+    pdir = policy_dir(root, Unit(omega, trial, 0))
+    return (pdir / TRAINING_RECORD).exists() and (pdir / "policy.zip").exists()
+
+
+def run_training_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
+    """Stage 1 of a pooled run: train and save the policy, its curve and a record (steps, wall
+    time, seed), each atomically and in that order."""
+    import json
+
+    from squatsim.solver import train_only, write_learning_curve
+
+    pdir = policy_dir(Path(root), unit)
+    model, curve, wall = train_only(unit.omega, unit.seed, solver,
+                                    save_path=pdir / "policy.tmp.zip",
+                                    progress=_reporter(progress, unit))
+    os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
+    write_learning_curve(pdir / "learning_curve.csv", curve)
+    record = {"steps": int(model.num_timesteps), "wall_time_s": wall, "seed": unit.seed}
+    tmp = pdir / (TRAINING_RECORD + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2))
+    os.replace(tmp, pdir / TRAINING_RECORD)
+    return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
+            "success_rate": curve[-1]["success_rate"] if curve else float("nan")}
+
+
+def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
+    """Stage 2: score the policies trained at ``unit.candidates`` on this unit's omega (the same
+    seeded selection episodes for each), evaluate the best on the unit's own evaluation episodes
+    (other seeds, so the reported returns carry no selection bias) and write the unit. A
+    neighbour whose training is missing (failed) is skipped."""
+    import json
+
+    from stable_baselines3 import PPO
+
+    from squatsim.solver import evaluate_policy, top_k_return
+
+    root_path = Path(root)
+    t0 = time.perf_counter()
+    scored, models = [], {}
+    for w in unit.candidates:
+        if not trained(root_path, w, unit.trial):
+            if w == unit.omega:
+                raise RuntimeError(f"{unit.label}: its own trained policy is missing")
+            continue
+        models[w] = PPO.load(policy_dir(root_path, Unit(w, unit.trial, 0)) / "policy.zip",
+                             device="cpu")
+        episodes = evaluate_policy(models[w], unit.omega, solver.eval_episodes,
+                                   seed=20_000 + unit.seed, env_kwargs=solver.env_kwargs,
+                                   deterministic=solver.eval_deterministic)
+        score = top_k_return(episodes)
+        scored.append({"omega": w, "top_k_return": score if np.isfinite(score) else None,
+                       "success_rate": float(np.mean([e.success for e in episodes]))})
+    best = max(scored, key=lambda c: -np.inf if c["top_k_return"] is None
+               else c["top_k_return"])  # max keeps the first (own) policy on ties
+    src = policy_dir(root_path, Unit(best["omega"], unit.trial, 0))
+    own = json.loads((policy_dir(root_path, unit) / TRAINING_RECORD).read_text())
+    src_seed = json.loads((src / TRAINING_RECORD).read_text())["seed"]
+    episodes, other_rate = _evaluate(models[best["omega"]], unit.omega, unit.seed, solver,
+                                     solver.env_kwargs)
+    wall = own["wall_time_s"] + time.perf_counter() - t0
+    _write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
+        "wall_time_s": wall, "steps": own["steps"], "other_mode_success_rate": other_rate,
+        "selection": {"policy_omega": best["omega"], "policy_seed": src_seed,
+                      "candidates": scored}})
+    return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
+            "success_rate": float(np.mean([e.success for e in episodes])),
+            "policy_omega": best["omega"]}
+
+
+def _evaluate(model, omega: float, seed: int, solver: SolverConfig, env_kwargs: dict
+              ) -> tuple[list, float]:
+    """The unit's evaluation episodes (seeds from ``10_000 + seed``) in the configured action
+    mode, and the success rate of the other mode."""
+    from squatsim.solver import evaluate_policy
+
+    kw = dict(seed=10_000 + seed, env_kwargs=env_kwargs)
+    episodes = evaluate_policy(model, omega, solver.eval_episodes,
+                               deterministic=solver.eval_deterministic, **kw)
+    other = evaluate_policy(model, omega, solver.eval_episodes,
+                            deterministic=not solver.eval_deterministic, **kw)
+    return episodes, float(np.mean([e.success for e in other]))
+
+
 def run_conditioned_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
     """Train one omega-conditioned policy (or load it when a previous run saved it) and write
     the (omega, trial) unit of every omega in ``unit.eval_omegas`` not yet on disk."""
@@ -158,7 +291,6 @@ def run_conditioned_unit(root: str, unit: Unit, solver: SolverConfig, progress=N
     from comtraj import unit_exists
     from squatsim.solver import (
         conditioned_env_kwargs,
-        evaluate_policy,
         train_conditioned_policy,
         write_learning_curve,
     )
@@ -184,15 +316,11 @@ def run_conditioned_unit(root: str, unit: Unit, solver: SolverConfig, progress=N
     for w in unit.eval_omegas:
         if unit_exists(root_path, w, unit.trial):
             continue
-        seed = 10_000 + unit.seed + int(round(1000 * w))
-        episodes = evaluate_policy(model, w, solver.eval_episodes, seed=seed,
-                                   env_kwargs=env_kwargs,
-                                   deterministic=solver.eval_deterministic)
-        other = evaluate_policy(model, w, solver.eval_episodes, seed=seed, env_kwargs=env_kwargs,
-                                deterministic=not solver.eval_deterministic)
+        episodes, other_rate = _evaluate(model, w, unit.seed + int(round(1000 * w)), solver,
+                                         env_kwargs)
         _write_evaluated_unit(root_path, w, unit, solver, episodes, pdir, {
             **training, "solver": "conditioned", "shared_training": True,
-            "other_mode_success_rate": float(np.mean([e.success for e in other]))})
+            "other_mode_success_rate": other_rate})
         rates[w] = float(np.mean([e.success for e in episodes]))
     return {"omega": None, "trial": unit.trial, "wall_time_s": training["wall_time_s"],
             "success_rate": float(np.mean(list(rates.values()))) if rates else float("nan"),
@@ -255,13 +383,17 @@ def _logger(root: Path) -> logging.Logger:
     return log
 
 
-def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kind: str) -> dict:
-    return {"omegas": list(omegas), "trials": trials, "seed": seed, "solver": solver.to_dict(),
-            "solver_kind": solver_kind, "top_k": 10, "n_points": 60}
+def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kind: str,
+                     pool_radius: float = 0.0) -> dict:
+    config = {"omegas": list(omegas), "trials": trials, "seed": seed, "solver": solver.to_dict(),
+              "solver_kind": solver_kind, "top_k": 10, "n_points": 60}
+    if solver_kind == "per-omega":
+        config["pool_radius"] = float(pool_radius)
+    return config
 
 
 def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
-                    solver_kind: str = "per-omega") -> None:
+                    solver_kind: str = "per-omega", pool_radius: float = 0.0) -> None:
     """Write the manifest, or check that an existing one describes the same run (for resuming)."""
     import json
 
@@ -270,7 +402,7 @@ def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
     import squatsim
     from comtraj import write_manifest
 
-    config = _manifest_config(omegas, trials, solver, seed, solver_kind)
+    config = _manifest_config(omegas, trials, solver, seed, solver_kind, pool_radius)
     manifest = root / "manifest.json"
     if manifest.exists():
         try:
@@ -286,6 +418,10 @@ def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
                         if old.get("solver", {}).get(k) != config["solver"][k]), "seed")
             raise OptionError(f"--out: {root} holds templates made with another configuration "
                               f"(solver field {key!r} differs); choose another --out")
+        if solver_kind == "per-omega" and old.get("pool_radius", 0.0) != pool_radius:
+            raise OptionError(f"--out: {root} holds templates made with --pool-radius "
+                              f"{old.get('pool_radius', 0.0)}; choose another --out or that "
+                              f"radius")
         config["omegas"] = sorted(set(old.get("omegas", [])) | set(omegas))
         config["trials"] = max(int(old.get("trials", 0)), trials)
     write_manifest(root, config, library_versions_extra={
@@ -314,11 +450,13 @@ def generate_templates(
     seed: int = 0,
     show_progress: bool = True,
     solver: str = "per-omega",
+    pool_radius: float | None = None,
 ) -> dict:
     """Run every unfinished unit; returns a summary. Options are checked before any work.
 
     ``solver`` is ``"per-omega"`` (one training per unit, Algorithm 4) or ``"conditioned"``
-    (one omega-conditioned training per trial, evaluated at every omega).
+    (one omega-conditioned training per trial, evaluated at every omega). ``pool_radius``
+    (per-omega only; default the preset's) sets the policy pool; 0 turns it off.
     """
     from tqdm import tqdm
 
@@ -326,38 +464,55 @@ def generate_templates(
 
     root = Path(root)
     solver_kind = solver
-    omegas, trials, solver_cfg = run_config(preset, omegas, trials, steps, solver_kind)
+    omegas, trials, solver_cfg, pool_radius = run_config(preset, omegas, trials, steps,
+                                                         solver_kind, pool_radius)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
-    validate_options(omegas, trials, workers, backend, root, solver_kind)
-    prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind)
+    validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
+    prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)
     log = _logger(root)
     units = plan_units(omegas, trials, seed, solver_kind)
     pending = [u for u in units
                if not all(unit_exists(root, w, t) for w, t in u.outputs())]
-    log.info("run: preset=%s solver=%s trainings=%d pending=%d workers=%d backend=%s", preset,
-             solver_kind, len(units), len(pending), workers, backend)
+    rounds = [pending]
+    if pool_radius > 0 and solver_kind == "per-omega":
+        train, select = pool_stages(units, pool_radius)
+        select = [u for u in select if not unit_exists(root, u.omega, u.trial)]
+        needed = {(w, u.trial) for u in select for w in u.candidates}
+        rounds = [[u for u in train if (u.omega, u.trial) in needed
+                   and not trained(root, u.omega, u.trial)], select]
+    n_jobs = sum(len(r) for r in rounds)
+    log.info("run: preset=%s solver=%s pool_radius=%.2f trainings=%d pending=%d jobs=%d "
+             "workers=%d backend=%s", preset, solver_kind, pool_radius, len(units),
+             len(pending), n_jobs, workers, backend)
     summary = {"units": len(units), "skipped": len(units) - len(pending), "finished": [],
                "failed": [], "interrupted": False}
     if not pending:
         return summary
-    bar = tqdm(total=len(pending) * solver_cfg.total_steps, unit="step", unit_scale=True,
-               desc=f"templates 0/{len(pending)} units", disable=not show_progress,
+    bar = tqdm(total=sum(_steps(u, solver_cfg) for r in rounds for u in r), unit="step",
+               unit_scale=True, desc=f"templates 0/{n_jobs} jobs", disable=not show_progress,
                file=sys.stderr, smoothing=0.05)
     t0 = time.time()
+    runner = _run_ray if backend == "ray" else _run_local
+    n = 0
     try:
-        runner = _run_ray if backend == "ray" else _run_local
-        for unit, outcome in runner(str(root), pending, solver_cfg, workers, bar):
-            if isinstance(outcome, BaseException):
-                summary["failed"].append({"omega": unit.omega, "trial": unit.trial,
-                                          "label": unit.label,
-                                          "error": f"{type(outcome).__name__}: {outcome}"})
-                log.error("unit %s failed: %r", unit.label, outcome)
-            else:
-                summary["finished"].append({**outcome, "label": unit.label})
-                log.info("unit %s done: success %.2f in %.0f s", unit.label,
-                         outcome["success_rate"], outcome["wall_time_s"])
-            n = len(summary["finished"]) + len(summary["failed"])
-            bar.set_description(f"templates {n}/{len(pending)} units")
+        for jobs in rounds:
+            if not jobs:
+                continue
+            for unit, outcome in runner(str(root), jobs, solver_cfg, workers, bar):
+                n += 1
+                if isinstance(outcome, BaseException):
+                    summary["failed"].append({"omega": unit.omega, "trial": unit.trial,
+                                              "label": unit.label,
+                                              "error": f"{type(outcome).__name__}: {outcome}"})
+                    log.error("unit %s failed: %r", unit.label, outcome)
+                else:
+                    if unit.stage != 1:
+                        summary["finished"].append({**outcome, "label": unit.label})
+                    src = outcome.get("policy_omega")
+                    log.info("unit %s done: success %.2f in %.0f s%s", unit.label,
+                             outcome["success_rate"], outcome["wall_time_s"],
+                             "" if src is None else f" (policy trained at omega={src:.2f})")
+                bar.set_description(f"templates {n}/{n_jobs} jobs")
     except KeyboardInterrupt:
         summary["interrupted"] = True
         log.warning("interrupted: finished units are on disk; re-run to resume")
@@ -367,6 +522,11 @@ def generate_templates(
     log.info("end: %d finished, %d failed in %.0f s", len(summary["finished"]),
              len(summary["failed"]), summary["wall_time_s"])
     return summary
+
+
+def _steps(unit: Unit, solver: SolverConfig) -> int:
+    """Training steps of one job (none for a selection job)."""
+    return 0 if unit.stage == 2 else solver.total_steps
 
 
 def _run_local(root: str, units: list[Unit], solver: SolverConfig, workers: int, bar):
@@ -382,13 +542,13 @@ def _run_local(root: str, units: list[Unit], solver: SolverConfig, workers: int,
             while pending:
                 finished, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    done_steps += solver.total_steps
+                    done_steps += _steps(futures[f], solver)
                     progress.pop((futures[f].omega, futures[f].trial), None)
                     try:
                         yield futures[f], f.result()
                     except Exception as err:  # a crashed or killed worker
                         yield futures[f], err
-                running = sum(min(v, solver.total_steps) for v in progress.values())
+                running = sum(progress.values())
                 bar.n = min(bar.total, done_steps + running)
                 bar.refresh()
         except KeyboardInterrupt:
@@ -421,4 +581,4 @@ def _run_ray(root: str, units: list[Unit], solver: SolverConfig, workers: int, b
                 yield refs[ref], ray.get(ref)
             except Exception as err:
                 yield refs[ref], err
-            bar.update(solver.total_steps)
+            bar.update(_steps(refs[ref], solver))

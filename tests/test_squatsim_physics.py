@@ -89,7 +89,44 @@ def test_no_mujoco_warnings_under_random_control():
     for _ in range(250):  # 5 s
         env.step(rng.uniform(-1, 1, (16, 3)))
     counts = [w.number for w in env.batch.sim.data.warning]
-    assert sum(counts) == 0, counts
+    assert sum(counts) == 0 and env.batch.sim.diverged_steps == 0, counts
+
+
+def _two_sims(n: int, culprits: list[int]):
+    """Two copies of n moving bodies; in the first, ``culprits`` get a velocity that blows up."""
+    rng = np.random.default_rng(0)
+    q, qd = rng.uniform(-0.3, 0.3, (n, 3)), rng.uniform(-0.3, 0.3, (n, 3))
+    sims = BatchedSquatSim(n), BatchedSquatSim(n)
+    for sim in sims:
+        for i in range(n):
+            sim.set_state(i, q[i], qd[i] * (1e6 if sim is sims[0] and i in culprits else 1))
+        sim.forward()
+    return sims, rng.uniform(-1, 1, (n, 3))
+
+
+@pytest.mark.parametrize("n, culprits", [(4, [2]), (64, [5, 40]), (7, [0, 6])])
+def test_a_diverging_body_ends_only_itself_and_the_others_step_as_if_alone(n, culprits):
+    (a, b), action = _two_sims(n, culprits)
+    diverged = a.step(action)
+    b.step(action)
+    assert np.flatnonzero(diverged).tolist() == culprits
+    others = [i for i in range(n) if i not in culprits]
+    for _ in range(30):  # and go on exactly as the copies that never met a blow-up
+        a.step(action)
+        b.step(action)
+    np.testing.assert_array_equal(a.qpos[others], b.qpos[others])
+    np.testing.assert_array_equal(a.qvel[others], b.qvel[others])
+    assert np.all(np.isfinite(a.qpos)) and a.diverged_steps == 1
+
+
+def test_every_blow_up_is_detected_not_only_the_first():
+    # MuJoCo clears its warning counts when it resets, so comparing counts missed later ones
+    (sim, _), action = _two_sims(3, [1])
+    for k in range(3):
+        sim.set_state(1, sim.qpos[1], np.array([1e6, -1e6, 1e6]))
+        sim.forward()
+        assert sim.step(action).tolist() == [False, True, False], k
+    assert sim.diverged_steps == 3
 
 
 @pytest.mark.parametrize("bad", [np.inf, np.nan])

@@ -1,0 +1,120 @@
+"""The per-omega solver's policy pool: candidates, selection by the unit's own return, records,
+resuming and option errors."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import squatsim.solver
+from comtraj import load_dataset
+from squatsim.analysis import unit_metrics
+from squatsim.compare import training_wall_time
+from squatsim.templates import (
+    PRESETS,
+    OptionError,
+    Unit,
+    generate_templates,
+    plan_units,
+    policy_dir,
+    pool_stages,
+    prepare_dataset,
+    run_selection_unit,
+    run_training_unit,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+SMOKE = PRESETS["smoke"].solver
+
+
+def test_candidates_are_the_same_trials_neighbours_own_first():
+    units = plan_units([0.0, 0.1, 0.2, 0.5], 2, 0)
+    train, select = pool_stages(units, 0.1)
+    assert [u.stage for u in train] == [1] * 8 and [u.stage for u in select] == [2] * 8
+    cands = {(u.omega, u.trial): u.candidates for u in select}
+    assert cands[(0.1, 1)] == (0.1, 0.0, 0.2)
+    assert cands[(0.0, 2)] == (0.0, 0.1)
+    assert cands[(0.5, 1)] == (0.5,)  # nothing within 0.1: its own policy
+    assert [u.seed for u in select] == [u.seed for u in train] == [u.seed for u in units]
+
+
+def test_unit_takes_the_neighbour_policy_that_earns_more_of_its_own_reward(
+        tmp_path, monkeypatch):
+    root = tmp_path / "t"
+    root.mkdir()
+    prepare_dataset(root, (0.0, 0.1), 1, SMOKE, 0, "per-omega", 0.1)
+    units = plan_units([0.0, 0.1], 1, 0)
+    train, select = pool_stages(units, 0.1)
+    for job in train:
+        run_training_unit(str(root), job, SMOKE)
+    # candidates are scored in order (own omega 0.1, then 0.0): let omega 0's policy earn more
+    scores = iter([10.0, 50.0])
+    monkeypatch.setattr(squatsim.solver, "top_k_return", lambda episodes: next(scores))
+    out = run_selection_unit(str(root), select[1], SMOKE)
+    assert out["policy_omega"] == 0.0
+    (unit,) = load_dataset(root).units
+    rec = unit.metadata["selection"]
+    assert rec["policy_omega"] == 0.0 and rec["policy_seed"] == units[0].seed
+    assert [c["omega"] for c in rec["candidates"]] == [0.1, 0.0]
+    assert [c["top_k_return"] for c in rec["candidates"]] == [10.0, 50.0]
+    assert unit.metadata["policy"] == "policies/omega_0.00/trial_001/policy.zip"
+    assert unit.metadata["learning_curve"] == "policies/omega_0.00/trial_001/learning_curve.csv"
+    # evaluated on the unit's own episode seeds, not on the selection episodes
+    assert [e.seed for e in unit.episodes()] == [10_000 + units[1].seed + i
+                                                 for i in range(SMOKE.eval_episodes)]
+    assert unit_metrics(load_dataset(root))[0]["policy_omega"] == 0.0
+    # a tie keeps the unit's own policy
+    shutil.rmtree(root / "units")
+    monkeypatch.setattr(squatsim.solver, "top_k_return", lambda episodes: 5.0)
+    assert run_selection_unit(str(root), select[1], SMOKE)["policy_omega"] == 0.1
+
+
+def test_pooled_run_records_resumes_and_refuses_another_radius(tmp_path):
+    out = tmp_path / "t"
+    summary = generate_templates(out, preset="smoke", omegas=[0.0, 0.1], workers=2,
+                                 show_progress=False)
+    assert len(summary["finished"]) == 2 and not summary["failed"]
+    assert json.loads((out / "manifest.json").read_text())["config"]["pool_radius"] == 0.1
+    ds = load_dataset(out)
+    for u in ds.units:
+        rec = u.metadata["selection"]
+        assert rec["policy_omega"] in (0.0, 0.1) and len(rec["candidates"]) == 2
+        assert (out / u.metadata["policy"]).exists()
+    assert training_wall_time(ds)[1] == 2  # two trainings, even if both units share a policy
+    # a unit lost after the trainings: only its selection runs again, nothing is retrained
+    policy = policy_dir(out, Unit(0.1, 1, 0)) / "policy.zip"
+    before = policy.stat().st_mtime_ns
+    unit_dir = out / "units" / "omega_0.10" / "trial_001"
+    for f in unit_dir.iterdir():
+        f.unlink()
+    unit_dir.rmdir()
+    summary = generate_templates(out, preset="smoke", omegas=[0.0, 0.1], workers=1,
+                                 show_progress=False)
+    assert [f["label"] for f in summary["finished"]] == ["omega=0.10 trial=1 stage=2"]
+    assert policy.stat().st_mtime_ns == before
+    with pytest.raises(OptionError, match="--pool-radius 0.1"):
+        generate_templates(out, preset="smoke", omegas=[0.0, 0.1], pool_radius=0.0,
+                           show_progress=False)
+
+
+def test_pool_radius_zero_is_one_job_per_unit_with_its_own_policy(tmp_path):
+    out = tmp_path / "t"
+    generate_templates(out, preset="smoke", omegas=[0.0, 0.1], pool_radius=0.0, workers=2,
+                       show_progress=False)
+    assert all("selection" not in u.metadata for u in load_dataset(out).units)
+    assert not (policy_dir(out, Unit(0.0, 1, 0)) / "training.json").exists()
+    assert json.loads((out / "manifest.json").read_text())["config"]["pool_radius"] == 0.0
+
+
+@pytest.mark.parametrize("value", ["1.5", "-0.1", "nan"])
+def test_bad_pool_radius_is_a_one_line_option_error(tmp_path, value):
+    result = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_templates.py"),
+                             "--out", str(tmp_path / "t"), "--pool-radius", value],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--pool-radius: must be in [0, 1]" in lines[0]
+    assert not (tmp_path / "t" / "units").exists()
