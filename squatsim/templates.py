@@ -8,7 +8,8 @@ tasks on a cluster.
 Policy pool (per-omega solver): after every unit has trained, each (omega, trial) unit takes,
 from the policies of the same trial trained at omegas within ``pool_radius`` of its own (its
 own included), the one that earns the highest Algorithm-4 return under *its own* omega on fresh
-seeded episodes, and is evaluated with it. Independent PPO trainings often stall in a thin,
+seeded episodes among those that stand up in at least ``POOL_MIN_SUCCESS`` of them (see
+:func:`pick_policy`), and is evaluated with it. Independent PPO trainings often stall in a thin,
 fast rise that a neighbouring omega's policy beats on the unit's own reward; the pool keeps the
 best policy found for each reward. ``pool_radius=0`` is plain Algorithm 4 (own policy only).
 
@@ -36,6 +37,7 @@ from squatsim.solver import SolverConfig
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
 SOLVERS = ("per-omega", "conditioned")
 DEFAULT_POOL_RADIUS = 0.1  # a unit may take the same trial's policy of an omega this close
+POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
 
 
 @dataclass(frozen=True)
@@ -223,6 +225,20 @@ def run_training_unit(root: str, unit: Unit, solver: SolverConfig, progress=None
             "success_rate": curve[-1]["success_rate"] if curve else float("nan")}
 
 
+def pick_policy(scored: list[dict], min_success: float = POOL_MIN_SUCCESS) -> dict:
+    """The pool's choice among candidates ``{"omega", "top_k_return", "success_rate"}`` (the
+    unit's own first): the highest top-k return among those that stood up in at least
+    ``min_success`` of the selection episodes; if none did, the most reliable one (then by
+    return). Ties keep the earlier candidate, so the unit's own policy wins them."""
+    def ret(c: dict) -> float:
+        return -np.inf if c["top_k_return"] is None else c["top_k_return"]
+
+    reliable = [c for c in scored if c["success_rate"] >= min_success and ret(c) > -np.inf]
+    if reliable:
+        return max(reliable, key=ret)
+    return max(scored, key=lambda c: (c["success_rate"], ret(c)))
+
+
 def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
     """Stage 2: score the policies trained at ``unit.candidates`` on this unit's omega (the same
     seeded selection episodes for each), evaluate the best on the unit's own evaluation episodes
@@ -250,8 +266,7 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
         score = top_k_return(episodes)
         scored.append({"omega": w, "top_k_return": score if np.isfinite(score) else None,
                        "success_rate": float(np.mean([e.success for e in episodes]))})
-    best = max(scored, key=lambda c: -np.inf if c["top_k_return"] is None
-               else c["top_k_return"])  # max keeps the first (own) policy on ties
+    best = pick_policy(scored)
     src = policy_dir(root_path, Unit(best["omega"], unit.trial, 0))
     own = json.loads((policy_dir(root_path, unit) / TRAINING_RECORD).read_text())
     src_seed = json.loads((src / TRAINING_RECORD).read_text())["seed"]
@@ -261,7 +276,7 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
     _write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
         "wall_time_s": wall, "steps": own["steps"], "other_mode_success_rate": other_rate,
         "selection": {"policy_omega": best["omega"], "policy_seed": src_seed,
-                      "candidates": scored}})
+                      "min_success": POOL_MIN_SUCCESS, "candidates": scored}})
     return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
             "success_rate": float(np.mean([e.success for e in episodes])),
             "policy_omega": best["omega"]}
@@ -389,6 +404,7 @@ def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kin
               "solver_kind": solver_kind, "top_k": 10, "n_points": 60}
     if solver_kind == "per-omega":
         config["pool_radius"] = float(pool_radius)
+        config["pool_min_success"] = POOL_MIN_SUCCESS if pool_radius > 0 else None
     return config
 
 

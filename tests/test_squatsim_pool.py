@@ -18,6 +18,7 @@ from squatsim.templates import (
     OptionError,
     Unit,
     generate_templates,
+    pick_policy,
     plan_units,
     policy_dir,
     pool_stages,
@@ -39,6 +40,18 @@ def test_candidates_are_the_same_trials_neighbours_own_first():
     assert cands[(0.0, 2)] == (0.0, 0.1)
     assert cands[(0.5, 1)] == (0.5,)  # nothing within 0.1: its own policy
     assert [u.seed for u in select] == [u.seed for u in train] == [u.seed for u in units]
+
+
+def test_pick_prefers_reliable_policies_then_the_higher_return_then_the_own():
+    def c(w, ret, succ):
+        return {"omega": w, "top_k_return": ret, "success_rate": succ}
+
+    # the higher return among policies that meet the 90 % bar, even if a riskier one earns more
+    assert pick_policy([c(0.1, 1000, 1.0), c(0.0, 1100, 0.95), c(0.2, 1200, 0.85)])["omega"] == 0.0
+    assert pick_policy([c(0.1, 1000, 1.0), c(0.0, 1000, 0.9)])["omega"] == 0.1  # tie: own
+    # nobody meets the bar: the most reliable, then the higher return
+    assert pick_policy([c(0.1, 900, 0.5), c(0.0, 1100, 0.8), c(0.2, 1000, 0.8)])["omega"] == 0.0
+    assert pick_policy([c(0.1, None, 0.0), c(0.0, None, 0.0)])["omega"] == 0.1
 
 
 def test_unit_takes_the_neighbour_policy_that_earns_more_of_its_own_reward(
