@@ -5,13 +5,13 @@ format) before it counts as done; a re-run skips finished units, so an interrupt
 run loses nothing finished. Units run in parallel on local cores (spawned processes) or as Ray
 tasks on a cluster.
 
-Policy pool (per-omega solver): after every unit has trained, each (omega, trial) unit takes,
-from the policies of the same trial trained at omegas within ``pool_radius`` of its own (its
-own included), the one that earns the highest Algorithm-4 return under *its own* omega on fresh
-seeded episodes among those that stand up in at least ``POOL_MIN_SUCCESS`` of them (see
-:func:`pick_policy`), and is evaluated with it. Independent PPO trainings often stall in a thin,
-fast rise that a neighbouring omega's policy beats on the unit's own reward; the pool keeps the
-best policy found for each reward. ``pool_radius=0`` is plain Algorithm 4 (own policy only).
+Policy pool (per-omega solver, :mod:`squatsim.pool`): after every unit has trained, each
+(omega, trial) unit takes, from the policies of the same trial trained at omegas within
+``pool_radius`` of its own (its own included), the one that earns the highest Algorithm-4 return
+under *its own* omega on fresh seeded episodes among those that stand up in at least 90 % of
+them, and is evaluated with it. Independent PPO trainings often stall in a thin, fast rise that
+a neighbouring omega's policy beats on the unit's own reward; the pool keeps the best policy
+found for each reward. ``pool_radius=0`` is plain Algorithm 4 (own policy only).
 
 ``solver="conditioned"`` is the cheaper alternative: per trial, one omega-conditioned policy
 (omega drawn from [0, 1] in training, given as an input) is trained once and evaluated at every
@@ -37,7 +37,6 @@ from squatsim.solver import SolverConfig
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
 SOLVERS = ("per-omega", "conditioned")
 DEFAULT_POOL_RADIUS = 0.1  # a unit may take the same trial's policy of an omega this close
-POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
 
 
 @dataclass(frozen=True)
@@ -105,20 +104,6 @@ def plan_units(omegas: Sequence[float], trials: int, base_seed: int,
             for w in omegas for t in range(1, trials + 1)]
 
 
-def pool_stages(units: list[Unit], radius: float) -> tuple[list[Unit], list[Unit]]:
-    """The training and selection jobs of per-omega ``units`` with a policy pool of ``radius``:
-    each unit's candidates are the same trial's omegas within ``radius``, its own first, then
-    by distance."""
-    train = [replace(u, stage=1) for u in units]
-    select = []
-    for u in units:
-        near = sorted((v.omega for v in units if v.trial == u.trial and v.omega != u.omega
-                       and abs(v.omega - u.omega) <= radius + 1e-9),
-                      key=lambda w: (abs(w - u.omega), w))
-        select.append(replace(u, stage=2, candidates=(u.omega, *near)))
-    return train, select
-
-
 def validate_options(omegas: Sequence[float], trials: int, workers: int, backend: str,
                      out: Path, solver: str = "per-omega", pool_radius: float = 0.0) -> None:
     """Raise :class:`OptionError` with a one-line message for any bad option."""
@@ -177,10 +162,12 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
     """Train, evaluate and write one unit; returns a summary. Safe to run in a worker process."""
     if unit.omega is None:
         return run_conditioned_unit(root, unit, solver, progress)
-    if unit.stage == 1:
-        return run_training_unit(root, unit, solver, progress)
-    if unit.stage == 2:
-        return run_selection_unit(root, unit, solver)
+    if unit.stage:
+        from squatsim import pool
+
+        if unit.stage == 1:
+            return pool.run_training_unit(root, unit, solver, progress)
+        return pool.run_selection_unit(root, unit, solver)
     from squatsim.solver import train_policy, write_learning_curve
 
     root_path = Path(root)
@@ -193,93 +180,6 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
         "other_mode_success_rate": result.other_mode_success_rate})
     return {"omega": unit.omega, "trial": unit.trial, "success_rate": result.success_rate,
             "wall_time_s": result.wall_time}
-
-
-TRAINING_RECORD = "training.json"
-
-
-def trained(root: Path, omega: float, trial: int) -> bool:
-    """Whether the policy of (omega, trial) is trained and saved (its record is written last)."""
-    pdir = policy_dir(root, Unit(omega, trial, 0))
-    return (pdir / TRAINING_RECORD).exists() and (pdir / "policy.zip").exists()
-
-
-def run_training_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
-    """Stage 1 of a pooled run: train and save the policy, its curve and a record (steps, wall
-    time, seed), each atomically and in that order."""
-    import json
-
-    from squatsim.solver import train_only, write_learning_curve
-
-    pdir = policy_dir(Path(root), unit)
-    model, curve, wall = train_only(unit.omega, unit.seed, solver,
-                                    save_path=pdir / "policy.tmp.zip",
-                                    progress=_reporter(progress, unit))
-    os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
-    write_learning_curve(pdir / "learning_curve.csv", curve)
-    record = {"steps": int(model.num_timesteps), "wall_time_s": wall, "seed": unit.seed}
-    tmp = pdir / (TRAINING_RECORD + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2))
-    os.replace(tmp, pdir / TRAINING_RECORD)
-    return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
-            "success_rate": curve[-1]["success_rate"] if curve else float("nan")}
-
-
-def pick_policy(scored: list[dict], min_success: float = POOL_MIN_SUCCESS) -> dict:
-    """The pool's choice among candidates ``{"omega", "top_k_return", "success_rate"}`` (the
-    unit's own first): the highest top-k return among those that stood up in at least
-    ``min_success`` of the selection episodes; if none did, the most reliable one (then by
-    return). Ties keep the earlier candidate, so the unit's own policy wins them."""
-    def ret(c: dict) -> float:
-        return -np.inf if c["top_k_return"] is None else c["top_k_return"]
-
-    reliable = [c for c in scored if c["success_rate"] >= min_success and ret(c) > -np.inf]
-    if reliable:
-        return max(reliable, key=ret)
-    return max(scored, key=lambda c: (c["success_rate"], ret(c)))
-
-
-def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
-    """Stage 2: score the policies trained at ``unit.candidates`` on this unit's omega (the same
-    seeded selection episodes for each), evaluate the best on the unit's own evaluation episodes
-    (other seeds, so the reported returns carry no selection bias) and write the unit. A
-    neighbour whose training is missing (failed) is skipped."""
-    import json
-
-    from stable_baselines3 import PPO
-
-    from squatsim.solver import evaluate_policy, top_k_return
-
-    root_path = Path(root)
-    t0 = time.perf_counter()
-    scored, models = [], {}
-    for w in unit.candidates:
-        if not trained(root_path, w, unit.trial):
-            if w == unit.omega:
-                raise RuntimeError(f"{unit.label}: its own trained policy is missing")
-            continue
-        models[w] = PPO.load(policy_dir(root_path, Unit(w, unit.trial, 0)) / "policy.zip",
-                             device="cpu")
-        episodes = evaluate_policy(models[w], unit.omega, solver.eval_episodes,
-                                   seed=20_000 + unit.seed, env_kwargs=solver.env_kwargs,
-                                   deterministic=solver.eval_deterministic)
-        score = top_k_return(episodes)
-        scored.append({"omega": w, "top_k_return": score if np.isfinite(score) else None,
-                       "success_rate": float(np.mean([e.success for e in episodes]))})
-    best = pick_policy(scored)
-    src = policy_dir(root_path, Unit(best["omega"], unit.trial, 0))
-    own = json.loads((policy_dir(root_path, unit) / TRAINING_RECORD).read_text())
-    src_seed = json.loads((src / TRAINING_RECORD).read_text())["seed"]
-    episodes, other_rate = _evaluate(models[best["omega"]], unit.omega, unit.seed, solver,
-                                     solver.env_kwargs)
-    wall = own["wall_time_s"] + time.perf_counter() - t0
-    _write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
-        "wall_time_s": wall, "steps": own["steps"], "other_mode_success_rate": other_rate,
-        "selection": {"policy_omega": best["omega"], "policy_seed": src_seed,
-                      "min_success": POOL_MIN_SUCCESS, "candidates": scored}})
-    return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
-            "success_rate": float(np.mean([e.success for e in episodes])),
-            "policy_omega": best["omega"]}
 
 
 def _evaluate(model, omega: float, seed: int, solver: SolverConfig, env_kwargs: dict
@@ -403,6 +303,8 @@ def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kin
     config = {"omegas": list(omegas), "trials": trials, "seed": seed, "solver": solver.to_dict(),
               "solver_kind": solver_kind, "top_k": 10, "n_points": 60}
     if solver_kind == "per-omega":
+        from squatsim.pool import POOL_MIN_SUCCESS
+
         config["pool_radius"] = float(pool_radius)
         config["pool_min_success"] = POOL_MIN_SUCCESS if pool_radius > 0 else None
     return config
@@ -491,6 +393,8 @@ def generate_templates(
                if not all(unit_exists(root, w, t) for w, t in u.outputs())]
     rounds = [pending]
     if pool_radius > 0 and solver_kind == "per-omega":
+        from squatsim.pool import pool_stages, trained
+
         train, select = pool_stages(units, pool_radius)
         select = [u for u in select if not unit_exists(root, u.omega, u.trial)]
         needed = {(w, u.trial) for u in select for w in u.candidates}

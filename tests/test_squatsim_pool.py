@@ -13,18 +13,15 @@ import squatsim.solver
 from comtraj import load_dataset
 from squatsim.analysis import unit_metrics
 from squatsim.compare import training_wall_time
+from squatsim.pool import pick_policy, pool_stages, run_selection_unit, run_training_unit
 from squatsim.templates import (
     PRESETS,
     OptionError,
     Unit,
     generate_templates,
-    pick_policy,
     plan_units,
     policy_dir,
-    pool_stages,
     prepare_dataset,
-    run_selection_unit,
-    run_training_unit,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
