@@ -26,6 +26,8 @@ from squatsim.templates import (
 )
 
 POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
+# selection episodes start from seeds no unit's evaluation uses (those are 10_000 + unit seed)
+SELECTION_SEED_OFFSET = 5_000_000
 
 
 def pool_stages(units: list[Unit], radius: float) -> tuple[list[Unit], list[Unit]]:
@@ -108,7 +110,8 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
         models[w] = PPO.load(policy_dir(root_path, Unit(w, unit.trial, 0)) / "policy.zip",
                              device="cpu")
         episodes = evaluate_policy(models[w], unit.omega, solver.eval_episodes,
-                                   seed=20_000 + unit.seed, env_kwargs=solver.env_kwargs,
+                                   seed=SELECTION_SEED_OFFSET + unit.seed,
+                                   env_kwargs=solver.env_kwargs,
                                    deterministic=solver.eval_deterministic)
         score = top_k_return(episodes)
         scored.append({"omega": w, "top_k_return": score if np.isfinite(score) else None,
@@ -123,6 +126,7 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
     _write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
         "wall_time_s": wall, "steps": own["steps"], "other_mode_success_rate": other_rate,
         "selection": {"policy_omega": best["omega"], "policy_seed": src_seed,
+                      "selection_seed": SELECTION_SEED_OFFSET + unit.seed,
                       "min_success": POOL_MIN_SUCCESS, "candidates": scored}})
     return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
             "success_rate": float(np.mean([e.success for e in episodes])),

@@ -13,7 +13,13 @@ import squatsim.solver
 from comtraj import load_dataset
 from squatsim.analysis import unit_metrics
 from squatsim.compare import training_wall_time
-from squatsim.pool import pick_policy, pool_stages, run_selection_unit, run_training_unit
+from squatsim.pool import (
+    SELECTION_SEED_OFFSET,
+    pick_policy,
+    pool_stages,
+    run_selection_unit,
+    run_training_unit,
+)
 from squatsim.templates import (
     PRESETS,
     OptionError,
@@ -37,6 +43,14 @@ def test_candidates_are_the_same_trials_neighbours_own_first():
     assert cands[(0.0, 2)] == (0.0, 0.1)
     assert cands[(0.5, 1)] == (0.5,)  # nothing within 0.1: its own policy
     assert [u.seed for u in select] == [u.seed for u in train] == [u.seed for u in units]
+
+
+def test_selection_episodes_never_reuse_an_evaluation_episode():
+    units = plan_units([round(0.1 * k, 1) for k in range(11)], 20, 0)  # the thesis grid
+    n = PRESETS["thesis"].solver.eval_episodes
+    evaluation = {10_000 + u.seed + i for u in units for i in range(n)}
+    selection = {SELECTION_SEED_OFFSET + u.seed + i for u in units for i in range(n)}
+    assert not evaluation & selection
 
 
 def test_pick_prefers_reliable_policies_then_the_higher_return_then_the_own():
@@ -68,6 +82,7 @@ def test_unit_takes_the_neighbour_policy_that_earns_more_of_its_own_reward(
     (unit,) = load_dataset(root).units
     rec = unit.metadata["selection"]
     assert rec["policy_omega"] == 0.0 and rec["policy_seed"] == units[0].seed
+    assert rec["selection_seed"] == SELECTION_SEED_OFFSET + units[1].seed
     assert [c["omega"] for c in rec["candidates"]] == [0.1, 0.0]
     assert [c["top_k_return"] for c in rec["candidates"]] == [10.0, 50.0]
     assert unit.metadata["policy"] == "policies/omega_0.00/trial_001/policy.zip"
