@@ -9,7 +9,6 @@ evaluation episodes and writes the unit. Both are jobs of :mod:`squatsim.templat
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -18,11 +17,14 @@ import numpy as np
 
 from squatsim.solver import SolverConfig
 from squatsim.templates import (
+    TRAINING_RECORD,
     Unit,
     _evaluate,
     _reporter,
     _write_evaluated_unit,
+    has_training,
     policy_dir,
+    save_training,
 )
 
 POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
@@ -44,32 +46,20 @@ def pool_stages(units: list[Unit], radius: float) -> tuple[list[Unit], list[Unit
     return train, select
 
 
-TRAINING_RECORD = "training.json"
-
-
 def trained(root: Path, omega: float, trial: int) -> bool:
-    """Whether the policy of (omega, trial) is trained and saved (its record is written last)."""
-    pdir = policy_dir(root, Unit(omega, trial, 0))
-    return (pdir / TRAINING_RECORD).exists() and (pdir / "policy.zip").exists()
+    """Whether the policy of (omega, trial) is trained and saved."""
+    return has_training(policy_dir(root, Unit(omega, trial, 0)))
 
 
 def run_training_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict:
-    """Stage 1 of a pooled run: train and save the policy, its curve and a record (steps, wall
-    time, seed), each atomically and in that order."""
-    import json
-
-    from squatsim.solver import train_only, write_learning_curve
+    """Stage 1 of a pooled run: train and save the policy, its curve and its record."""
+    from squatsim.solver import train_only
 
     pdir = policy_dir(Path(root), unit)
     model, curve, wall = train_only(unit.omega, unit.seed, solver,
                                     save_path=pdir / "policy.tmp.zip",
                                     progress=_reporter(progress, unit))
-    os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
-    write_learning_curve(pdir / "learning_curve.csv", curve)
-    record = {"steps": int(model.num_timesteps), "wall_time_s": wall, "seed": unit.seed}
-    tmp = pdir / (TRAINING_RECORD + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2))
-    os.replace(tmp, pdir / TRAINING_RECORD)
+    save_training(pdir, model, curve, wall, unit.seed)
     return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
             "success_rate": curve[-1]["success_rate"] if curve else float("nan")}
 

@@ -182,6 +182,30 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
             "wall_time_s": result.wall_time}
 
 
+TRAINING_RECORD = "training.json"  # written last: a folder with it holds a finished training
+
+
+def has_training(pdir: Path) -> bool:
+    """Whether ``pdir`` holds a finished, saved training (policy and record)."""
+    return (pdir / TRAINING_RECORD).exists() and (pdir / "policy.zip").exists()
+
+
+def save_training(pdir: Path, model, curve: list[dict], wall: float, seed: int) -> dict:
+    """Move a training's policy (saved as ``policy.tmp.zip``) into place, then write its curve
+    and, last and atomically, its record (steps, wall time, seed); returns the record."""
+    import json
+
+    from comtraj.dataset import atomic_file
+    from squatsim.solver import write_learning_curve
+
+    os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
+    write_learning_curve(pdir / "learning_curve.csv", curve)
+    record = {"wall_time_s": wall, "steps": int(model.num_timesteps), "seed": seed}
+    with atomic_file(pdir / TRAINING_RECORD) as fh:
+        json.dump(record, fh, indent=2)
+    return record
+
+
 def _evaluate(model, omega: float, seed: int, solver: SolverConfig, env_kwargs: dict
               ) -> tuple[list, float]:
     """The unit's evaluation episodes (seeds from ``10_000 + seed``) in the configured action
@@ -204,28 +228,18 @@ def run_conditioned_unit(root: str, unit: Unit, solver: SolverConfig, progress=N
     from stable_baselines3 import PPO
 
     from comtraj import unit_exists
-    from squatsim.solver import (
-        conditioned_env_kwargs,
-        train_conditioned_policy,
-        write_learning_curve,
-    )
+    from squatsim.solver import conditioned_env_kwargs, train_conditioned_policy
 
     root_path = Path(root)
     pdir = policy_dir(root_path, unit)
-    record = pdir / "training.json"
-    if record.exists() and (pdir / "policy.zip").exists():
+    if has_training(pdir):
         model = PPO.load(pdir / "policy.zip", device="cpu")
-        training = json.loads(record.read_text())
+        training = json.loads((pdir / TRAINING_RECORD).read_text())
     else:
         model, curve, wall = train_conditioned_policy(
             unit.seed, solver, save_path=pdir / "policy.tmp.zip",
             progress=_reporter(progress, unit))
-        os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
-        write_learning_curve(pdir / "learning_curve.csv", curve)
-        training = {"wall_time_s": wall, "steps": int(model.num_timesteps), "seed": unit.seed}
-        tmp = record.with_suffix(".tmp")
-        tmp.write_text(json.dumps(training, indent=2))
-        os.replace(tmp, record)
+        training = save_training(pdir, model, curve, wall, unit.seed)
     env_kwargs = conditioned_env_kwargs(solver)
     rates = {}
     for w in unit.eval_omegas:
