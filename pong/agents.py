@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -29,10 +30,13 @@ AGENTS: dict[str, AgentSpec] = {
 
 @dataclass(frozen=True)
 class PPOSettings:
-    """PPO hyper-parameters; batched envs, large minibatches and few epochs for speed."""
+    """PPO hyper-parameters. Appendix A fixes only the network (actor and critic 128x128); the
+    rest is this project's choice: many batched games, large minibatches and few epochs for
+    speed. The rollout (n_envs x n_steps = 4,096 frames), minibatch and epochs give 16 gradient
+    steps of 1,024 frames per 4,096 frames trained."""
 
-    n_envs: int = 64
-    n_steps: int = 64
+    n_envs: int = 256
+    n_steps: int = 16
     batch_size: int = 1024
     n_epochs: int = 4
     learning_rate: float = 3e-4
@@ -41,10 +45,26 @@ class PPOSettings:
     clip_range: float = 0.2
     ent_coef: float = 0.01
     vf_coef: float = 0.5
+    fused_adam: bool = True  # the same Adam update in one kernel (faster on CPU)
     net_arch: dict = field(default_factory=lambda: {"pi": [128, 128], "vf": [128, 128]})
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+# The settings before the throughput work of issue 13 (64 games x 64 steps; same rollout size,
+# minibatch, epochs and coefficients), kept for benchmarks and comparisons.
+PREVIOUS_PPO_SETTINGS = PPOSettings(n_envs=64, n_steps=64, fused_adam=False)
+
+
+def configure_torch(threads: int = 1) -> None:
+    """torch on `threads` threads, without argument checks in torch.distributions.
+
+    SB3 builds a Categorical for every forward pass; checking its logits costs time and changes
+    no number (the checks only raise on invalid input).
+    """
+    torch.set_num_threads(threads)
+    torch.distributions.Distribution.set_default_validate_args(False)
 
 
 def with_perception(
@@ -68,7 +88,10 @@ def with_perception(
 
 
 def make_ppo(venv: VecEnv, settings: PPOSettings, seed: int | None) -> PPO:
-    """SB3 PPO with actor and critic of 128x128 (appendix A) on CPU."""
+    """SB3 PPO with actor and critic of 128x128 (appendix A) on CPU; Adam with SB3's eps."""
+    policy_kwargs: dict = {"net_arch": dict(settings.net_arch)}
+    if settings.fused_adam:
+        policy_kwargs["optimizer_kwargs"] = {"eps": 1e-5, "fused": True}
     return PPO(
         "MlpPolicy",
         venv,
@@ -81,7 +104,7 @@ def make_ppo(venv: VecEnv, settings: PPOSettings, seed: int | None) -> PPO:
         clip_range=settings.clip_range,
         ent_coef=settings.ent_coef,
         vf_coef=settings.vf_coef,
-        policy_kwargs={"net_arch": dict(settings.net_arch)},
+        policy_kwargs=policy_kwargs,
         seed=seed,
         device="cpu",
         verbose=0,

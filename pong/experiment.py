@@ -75,8 +75,10 @@ def experiment_config(preset_name: str, seed: int = 0) -> dict[str, Any]:
 
 
 def run_configs(config: dict[str, Any]) -> list[RunConfig]:
-    """One RunConfig per (agent, repetition); seeds differ by repetition, not by agent, so the
-    agents of one repetition see the same serves and start from the same network weights."""
+    """One RunConfig per (agent, repetition), repetition by repetition (so an interrupted
+    experiment holds whole repetitions of all agents); seeds differ by repetition, not by agent,
+    so the agents of one repetition see the same serves and start from the same network
+    weights."""
     base = RunConfig(
         agent="AC",
         rep=0,
@@ -90,8 +92,8 @@ def run_configs(config: dict[str, Any]) -> list[RunConfig]:
     )
     return [
         replace(base, agent=agent, rep=rep, seed=config["seed"] * 1000 + rep)
-        for agent in config["agents"]
         for rep in range(config["repetitions"])
+        for agent in config["agents"]
     ]
 
 
@@ -139,9 +141,9 @@ def prepare_output(out: Path, config: dict[str, Any]) -> None:
 
 
 def _worker_init() -> None:
-    import torch
+    from pong.agents import configure_torch
 
-    torch.set_num_threads(1)
+    configure_torch(1)
 
 
 def _local_results(cfgs: list[RunConfig], workers: int) -> Iterator[dict[str, Any]]:

@@ -14,7 +14,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
-from pong.agents import AGENTS, PPOSettings, make_ppo, with_perception
+from pong.agents import AGENTS, PPOSettings, configure_torch, make_ppo, with_perception
 from pong.noise import THESIS_NOISE_VARIANCE
 from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, FrameCounter, StageSchedule
 from pong.vec_env import make_vec_env
@@ -48,16 +48,25 @@ class RunConfig:
         return RunConfig(**d)
 
 
+def policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+    """The actions ``model.predict(obs, deterministic)`` gives for a batch of observations
+    (the same draws from torch's generator), without predict's input checks."""
+    with torch.no_grad():
+        actions = model.policy._predict(torch.as_tensor(obs), deterministic=deterministic)
+    return actions.numpy()
+
+
 def run_test(model: PPO, venv: VecEnv, deterministic: bool) -> dict[str, Any]:
     """Play the first episode of every env of venv with the model; summed reward and lengths."""
     n = venv.num_envs
+    model.policy.set_training_mode(False)
     obs = venv.reset()
     returns, lengths = np.zeros(n), np.zeros(n, dtype=np.int64)
     running, active = np.zeros(n), np.ones(n, dtype=bool)
     wins = np.zeros(n, dtype=bool)
     actions_seen = np.zeros(3, dtype=np.int64)
     while active.any():
-        actions, _ = model.predict(obs, deterministic=deterministic)
+        actions = policy_actions(model, obs, deterministic)
         actions_seen += np.bincount(actions[active], minlength=3)
         obs, reward, done, infos = venv.step(actions)
         running += reward
@@ -97,7 +106,7 @@ class EpisodeBudgetCallback(BaseCallback):
             if len(self.episode_lengths) >= self.cfg.episodes:
                 break
             self.episode_lengths.append(int(infos[i]["frame"]))
-            self.episode_returns.append(float(self._running[i]))
+            self.episode_returns.append(round(float(self._running[i]), 6))  # move costs are 1e-4
             self.episode_wins.append(bool(infos[i]["agent_scored"]))
             self._running[i] = 0.0
             if len(self.episode_lengths) % self.cfg.test_every == 0:
@@ -116,7 +125,7 @@ class EpisodeBudgetCallback(BaseCallback):
 def train_run(cfg: RunConfig) -> dict[str, Any]:
     """Train one agent for cfg.episodes episodes; returns the config, all recorded data and the
     final policy as SB3 zip bytes (``policy_zip``)."""
-    torch.set_num_threads(1)
+    configure_torch(1)
     start = time.perf_counter()
     spec = AGENTS[cfg.agent]
     schedule = StageSchedule(cfg.stage_frames)

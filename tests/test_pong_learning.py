@@ -12,7 +12,8 @@ from pong.training import run_test
 @pytest.mark.slow
 def test_ppo_learns_to_return_the_ball():
     torch.set_num_threads(1)
-    model = make_ppo(pong.make_vec_env(64, seed=0), PPOSettings(), seed=0)
+    settings = PPOSettings()
+    model = make_ppo(pong.make_vec_env(settings.n_envs, seed=0), settings, seed=0)
     test_env = pong.make_vec_env(100, seed=10_000)
     before = run_test(model, test_env, deterministic=False)
     model.learn(total_timesteps=300_000)

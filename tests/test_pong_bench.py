@@ -1,0 +1,29 @@
+"""The benchmark's pieces run and report positive rates (no timing thresholds)."""
+
+import pytest
+
+from pong.agents import PPOSettings
+from pong.bench import Rate, best_rates, ppo_trainer, vec_env_steps_per_s
+
+
+def test_best_rates_alternate_setups_and_keep_each_best_round():
+    calls = []
+
+    def trainer(name, values):
+        def train(steps):
+            calls.append((name, steps))
+            return Rate(cpu=values.pop(0), wall=1.0)
+
+        return train
+
+    rates = best_rates({"a": (trainer("a", [1.0, 3.0]), 5), "b": (trainer("b", [4.0, 2.0]), 7)})
+    assert calls == [("a", 5), ("b", 7), ("a", 5), ("b", 7)]
+    assert rates["a"].cpu == 3.0 and rates["b"].cpu == 4.0
+
+
+@pytest.mark.parametrize("full_info", [False, True])
+def test_ppo_trainer_and_vec_env_rates_are_positive(full_info):
+    settings = PPOSettings(n_envs=8, n_steps=16, batch_size=64, n_epochs=1)
+    rate = ppo_trainer(settings, full_info=full_info, validate_args=full_info)(256)
+    assert rate.cpu > 0 and rate.wall > 0
+    assert vec_env_steps_per_s(n_envs=4, steps=20, full_info=full_info) > 0
