@@ -1,6 +1,14 @@
-"""Write an MP4 of one squat-to-stand episode (headless), with the whole-body COM drawn in red.
+"""Write an MP4 of squat-to-stand episodes (headless): the body, the push as an arrow at the COM,
+the COM's path, and per frame the time, omega, COM height and speed, the joint torques against
+their limits and, at the end, the outcome.
 
-Example: MUJOCO_GL=egl python scripts/render_rollout.py --policy runs/policy.zip --omega 0.3
+Several --policy/--omega values put rollouts side by side, all from the same start (--seed):
+pairs in order, or one value shared by all (an omega-conditioned policy at several omegas).
+
+Examples:
+  MUJOCO_GL=egl python scripts/render_rollout.py --policy runs/policy.zip --omega 0.3
+  python scripts/render_rollout.py --policy A.zip --policy B.zip --omega 0 --omega 1 \\
+      --out runs/omega_0_vs_1.mp4 --still runs/omega_0_vs_1.png
 """
 
 from __future__ import annotations
@@ -13,31 +21,91 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
-def main(argv: list[str] | None = None) -> int:
-    from squatsim.rollout import load_policy, render_episode
+class OptionError(ValueError):
+    """Bad command-line input: the message names the option."""
 
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--policy", default="zero",
-                        help="'zero' (default), 'random', or an SB3 PPO .zip file")
-    parser.add_argument("--omega", type=float, default=0.5)
-    parser.add_argument("--seed", type=int, default=0)
+
+def pair_up(policies: list[str], omegas: list[float]) -> list[tuple[str, float]]:
+    """(policy, omega) per panel: pairs in order, or one value broadcast to the other's count."""
+    if len(policies) == len(omegas):
+        return list(zip(policies, omegas))
+    if len(policies) == 1:
+        return [(policies[0], w) for w in omegas]
+    if len(omegas) == 1:
+        return [(p, omegas[0]) for p in policies]
+    raise OptionError(f"--policy/--omega: got {len(policies)} policies and {len(omegas)} "
+                      "omegas; give as many of each, or one of either")
+
+
+def labels(specs: list[str]) -> list[str]:
+    """Overlay label per panel: the policy's file stem, or letters A, B, ... when two distinct
+    files share a stem (``.../policy.zip``)."""
+    stems = [Path(s).stem for s in specs]
+    if len({(st, sp) for st, sp in zip(stems, specs)}) == len(set(stems)):
+        return stems
+    letters = {spec: chr(ord("A") + k) for k, spec in enumerate(dict.fromkeys(specs))}
+    return [letters[s] for s in specs]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy", action="append", default=None,
+                        help="'zero' (default), 'random', or an SB3 PPO .zip file; repeat for "
+                             "rollouts side by side")
+    parser.add_argument("--omega", action="append", type=float, default=None,
+                        help="effort-safety weight in [0, 1] (default 0.5); repeatable")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="start pose seed (all panels) and action noise with --stochastic")
+    parser.add_argument("--stochastic", action="store_true",
+                        help="sample a PPO policy's actions (as the templates' evaluation does) "
+                             "instead of taking its mean action")
     parser.add_argument("--time-limit", type=float, default=8.0)
     parser.add_argument("--perturbation-gain", type=float, default=30.0)
-    parser.add_argument("--width", type=int, default=480)
+    parser.add_argument("--width", type=int, default=480, help="pixels per panel")
     parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--hold", type=float, default=1.0,
+                        help="seconds the final picture (with the outcome) is held")
+    parser.add_argument("--still", type=Path, default=None,
+                        help="also save the frame of the strongest push as PNG")
     parser.add_argument("--out", type=Path, default=Path("runs/rollout.mp4"))
     args = parser.parse_args(argv)
     try:
-        policy = load_policy(args.policy, seed=args.seed)
-        env_kwargs = dict(omega=args.omega, time_limit=args.time_limit,
+        panels = pair_up(args.policy or ["zero"], args.omega or [0.5])
+        for name, value in (("--width", args.width), ("--height", args.height)):
+            if not 16 <= value <= 1280:
+                raise OptionError(f"{name}: must be in [16, 1280] pixels, got {value}")
+        if args.hold < 0:
+            raise OptionError(f"--hold: must be >= 0 s, got {args.hold}")
+        for _, w in panels:
+            if not 0.0 <= w <= 1.0:
+                raise OptionError(f"--omega: must be in [0, 1], got {w}")
+        for spec, _ in panels:
+            if spec not in ("zero", "random") and not Path(spec).is_file():
+                raise OptionError(f"--policy: {spec}: policy file not found")
+        from squatsim.rollout import Rollout, load_policy, observes_omega, render_rollouts
+
+        loaded = {spec: load_policy(spec, seed=args.seed, deterministic=not args.stochastic)
+                  for spec, _ in panels}
+        rollouts = []
+        names = labels([spec for spec, _ in panels])
+        for (spec, w), name in zip(panels, names):
+            kwargs = dict(omega=w, time_limit=args.time_limit,
                           perturbation_gain=args.perturbation_gain)
-        path, record, n_frames = render_episode(env_kwargs, policy, args.out, seed=args.seed,
-                                                width=args.width, height=args.height)
-    except (ValueError, FileNotFoundError) as err:
+            if observes_omega(loaded[spec]):
+                kwargs["omega_range"] = (w, w)  # the policy observes omega
+            rollouts.append(Rollout(loaded[spec], kwargs, name))
+        result = render_rollouts(rollouts, args.out, seed=args.seed, width=args.width,
+                                 height=args.height, hold=args.hold, still=args.still)
+    except (OptionError, ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"wrote {path}: frames={n_frames} steps={len(record.time) - 1} "
-          f"outcome={record.termination_reason} return={record.episode_return:.1f}")
+    for (spec, w), name, record in zip(panels, names, result.records):
+        shown = name if name == spec else f"{name} = {spec}"
+        print(f"{shown} omega={w:.2f}: steps={len(record.time) - 1} "
+              f"outcome={record.termination_reason} return={record.episode_return:.1f}")
+    print(f"wrote {result.path}: frames={result.n_frames} hold_frames={result.hold_frames}"
+          + (f"; still {result.still}" if result.still else ""))
     return 0
 
 

@@ -141,24 +141,48 @@ def analyse(templates: str | Path, out: str | Path) -> dict:
                            and trends["total_torque"] <= SPEARMAN_BAR)}
 
 
-def render_omega_videos(templates: str | Path, out: str | Path, omegas=None) -> list[Path]:
-    """One MP4 per omega with the policy of its first usable trial (the simulator's writer)."""
-    from squatsim.rollout import load_policy, render_episode
+def render_omega_videos(
+    templates: str | Path, out: str | Path, omegas=None, *, width: int = 480, height: int = 480
+) -> list[Path]:
+    """Rollout videos of a template dataset, drawn by :mod:`squatsim.render` (push arrow, COM
+    trail, torques and outcome): one MP4 per omega with the policy of its first usable trial,
+    acting as in the templates' evaluation (sampled actions unless ``eval_deterministic``), and
+    the lowest against the highest omega side by side from the same start, as MP4 and as a PNG
+    still at the strongest push. That comparison is the picture of what omega does."""
+    from squatsim.rollout import Rollout, load_policy, render_rollouts
 
     ds = load_dataset(templates)
     root, out = Path(templates), Path(out)
-    paths = []
+    conditioned = ds.manifest.get("config", {}).get("solver_kind") == "conditioned"
+    chosen = []
     for w in ds.omegas:
         if omegas is not None and not np.any(np.isclose(w, omegas)):
             continue
-        unit = next(u for u in ds.usable_units if np.isclose(u.omega, w))
-        policy = load_policy(root / unit.metadata["policy"])
-        kwargs = {"omega": float(w), **_env_kwargs(ds)}
-        if ds.manifest.get("config", {}).get("solver_kind") == "conditioned":
-            kwargs["omega_range"] = (float(w), float(w))  # the policy observes omega
-        path, _, _ = render_episode(kwargs, policy,
-                                    out / f"rollout_omega_{w:.2f}.mp4", seed=unit.seed)
-        paths.append(path)
+        unit = next((u for u in ds.usable_units if np.isclose(u.omega, w)), None)
+        if unit is not None:
+            chosen.append((float(w), unit))
+
+    def rollout(w: float, unit, seed: int) -> Rollout:
+        policy = load_policy(root / unit.metadata["policy"], seed=seed,
+                             deterministic=bool(unit.metadata.get("eval_deterministic", True)))
+        kwargs = {"omega": w, **_env_kwargs(ds)}
+        if conditioned:
+            kwargs["omega_range"] = (w, w)  # the policy observes omega
+        return Rollout(policy, kwargs, f"trial {unit.trial}")
+
+    paths = []
+    for w, unit in chosen:
+        result = render_rollouts([rollout(w, unit, unit.seed)], out / f"rollout_omega_{w:.2f}.mp4",
+                                 seed=unit.seed, width=width, height=height)
+        paths.append(result.path)
+    if len(chosen) > 1:
+        (lo, first), (hi, last) = chosen[0], chosen[-1]
+        name = f"rollouts_omega_{lo:.2f}_vs_{hi:.2f}"
+        result = render_rollouts(
+            [rollout(lo, first, first.seed), rollout(hi, last, first.seed)],
+            out / f"{name}.mp4", seed=first.seed, width=width, height=height,
+            still=out / f"{name}.png")
+        paths += [result.path, result.still]
     return paths
 
 

@@ -3,6 +3,11 @@
 One model may hold several independent copies of the body (``n_copies``): the batched simulator
 steps them all with a single ``mj_step``. Copies never touch (contacts are disabled), so each
 evolves exactly as a model with one copy would.
+
+Everything drawn (shoe, shank, thigh, trunk, arm, head; toes, foot-support strip, floor grid,
+sky) is a visual geom: no contact (contype = conaffinity = 0) and no mass, on bodies whose
+inertia is explicit, so the physics does not depend on how the body looks. The look is built
+from procedural textures and materials only (no asset files), cheap for MuJoCo's renderer.
 """
 
 from __future__ import annotations
@@ -12,12 +17,28 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from squatsim.body import JOINT_NAMES, REFERENCE_BODY, BodyModel
+from squatsim.body import (
+    ANKLE_HEIGHT_PER_STATURE,
+    DE_LEVA,
+    JOINT_NAMES,
+    MTP_FROM_HEEL,
+    REFERENCE_BODY,
+    BodyModel,
+)
 
 TIMESTEP = 0.002
 MODEL_FILE = "squat_to_stand.xml"
 _JOINT_AXES = {"mtp": (0, 1, 0), "knee": (0, -1, 0), "hip": (0, 1, 0)}
-_COLOURS = ((0.35, 0.55, 0.85, 1), (0.3, 0.7, 0.45, 1), (0.85, 0.55, 0.3, 1))
+# materials of the drawing: name -> (rgba, specular)
+_MATERIALS = {
+    "skin": ((0.93, 0.74, 0.6, 1), 0.2),
+    "shirt": ((0.22, 0.42, 0.72, 1), 0.1),
+    "trousers": ((0.25, 0.27, 0.35, 1), 0.1),
+    "shoe": ((0.15, 0.15, 0.17, 1), 0.3),
+    "eye": ((0.1, 0.1, 0.12, 1), 0.5),
+    "support": ((0.3, 0.75, 0.4, 1), 0.0),
+}
+_GRID_CELL = 0.25  # m: the floor grid's spacing, for scale
 
 
 def build_spec(
@@ -42,10 +63,11 @@ def build_spec(
     spec.stat.center = [0.0, 0.0, body.height / 2]
     spec.stat.extent = body.height
 
+    _add_looks(spec)
     world = spec.worldbody
     world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2 * n_copies, 0.05],
-        rgba=[0.85, 0.85, 0.8, 1], contype=0, conaffinity=0,
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 2 * n_copies + 8, 0.05],
+        material="floor", contype=0, conaffinity=0,
     )
     world.add_light(
         name="sun", pos=[0, -3, 4], dir=[0, 0.6, -0.8],
@@ -60,9 +82,60 @@ def build_spec(
         contype=0, conaffinity=0, group=1,
     )
     for i in range(n_copies):
-        _add_body_copy(spec, body, prefix="" if n_copies == 1 else f"b{i}_",
-                       origin=(0.0, i * spacing, 0.0), damping=joint_damping)
+        prefix = "" if n_copies == 1 else f"b{i}_"
+        origin = (0.0, i * spacing, 0.0)
+        _add_floor_marks(world, body, prefix, origin)
+        _add_body_copy(spec, body, prefix=prefix, origin=origin, damping=joint_damping)
     return spec
+
+
+def _add_looks(spec: mujoco.MjSpec) -> None:
+    """Sky, floor grid and the materials of the drawing (procedural textures, no files)."""
+    # MuJoCo's 4096-pixel shadow map dominates the cost of a frame under software GL
+    # (llvmpipe): 1024 keeps soft enough shadows at 480-960 px frames for under half the cost
+    spec.visual.quality.shadowsize = 1024
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
+    spec.visual.rgba.haze = [0.93, 0.95, 0.98, 1]
+    spec.add_texture(
+        name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.62, 0.78, 0.95],
+        rgb2=[0.97, 0.98, 1.0], width=64, height=64,
+    )
+    spec.add_texture(
+        name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.9, 0.89, 0.86],
+        rgb2=[0.9, 0.89, 0.86], mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.5, 0.5, 0.5],
+        width=256, height=256,
+    )
+    floor = spec.add_material(name="floor", texrepeat=[2 / _GRID_CELL, 2 / _GRID_CELL],
+                              texuniform=True, reflectance=0.0)
+    floor.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "grid"
+    for name, (rgba, specular) in _MATERIALS.items():
+        spec.add_material(name=name, rgba=list(rgba), specular=specular)
+
+
+def _visual(geom_parent, name: str, material: str, **kwargs) -> None:
+    """A geom that is only drawn: no contact, no mass."""
+    geom_parent.add_geom(name=name, material=material, contype=0, conaffinity=0, mass=0,
+                         **kwargs)
+
+
+def foot_extent(body: BodyModel) -> tuple[float, float]:
+    """(heel, toe tip) x of the foot relative to the MTP joint (m, forward positive)."""
+    return -MTP_FROM_HEEL * body.foot_length, (1.0 - MTP_FROM_HEEL) * body.foot_length
+
+
+def _add_floor_marks(world, body: BodyModel, prefix: str, origin: tuple) -> None:
+    """The toes, flat on the floor in front of the MTP joint (they never move), and the
+    foot's support region, heel to toe tip, as a thin strip on the floor."""
+    heel, toe = foot_extent(body)
+    x0, y0, _ = origin
+    r = 0.022 * body.height / 1.75
+    _visual(world, f"{prefix}toes", "shoe", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r, 0, 0],
+            fromto=[x0, y0, r, x0 + toe - r, y0, r])
+    _visual(world, f"{prefix}support", "support", type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=[x0 + 0.5 * (heel + toe), y0, 0.001], size=[0.5 * (toe - heel), 0.27, 0.001])
 
 
 def _add_body_copy(
@@ -81,18 +154,7 @@ def _add_body_copy(
             axis=list(_JOINT_AXES[joint]),
             damping=damping, limited=mujoco.mjtLimited.mjLIMITED_FALSE,
         )
-        radius = 0.06 if k < 2 else 0.09
-        b.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, 0, 0], rgba=list(_COLOURS[k]),
-            fromto=[0.0, 0.0, 0.0, seg.end[0], 0.0, seg.end[1]], contype=0, conaffinity=0,
-            mass=0,
-        )
-        if k == 0:  # the foot, from heel to MTP, drawn on segment 1
-            heel = -body.foot_length * 0.73
-            b.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.03, 0, 0], rgba=list(_COLOURS[0]),
-                fromto=[heel, 0, 0.03, 0.0, 0, 0.03], contype=0, conaffinity=0, mass=0,
-            )
+        _DRAW[k](b, body, prefix)
         if k == 2:
             b.add_site(name=f"{prefix}head_top", pos=[seg.end[0], 0.0, seg.end[1]],
                        size=[0.02, 0, 0])
@@ -105,6 +167,71 @@ def _add_body_copy(
             gear=[limit, 0, 0, 0, 0, 0],
             ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE, ctrlrange=[-1.0, 1.0],
         )
+
+
+def _length(body: BodyModel, part: str) -> float:
+    """Length (m) of a de Leva part of this body."""
+    return DE_LEVA[body.sex][part][3] * body.height
+
+
+_CAPSULE, _SPHERE = mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE
+
+
+def _draw_shank_foot(b, body: BodyModel, prefix: str) -> None:
+    """Segment 1: shoe from heel to MTP (it tilts with the shank: the heel rises), ankle, shank."""
+    s = body.height / 1.75
+    heel, _ = foot_extent(body)
+    knee_x, knee_z = body.segments[0].end
+    ankle_z = ANKLE_HEIGHT_PER_STATURE * body.height
+    r = 0.03 * s
+    _visual(b, f"{prefix}shoe", "shoe", type=_CAPSULE, size=[r, 0, 0],
+            fromto=[heel + r, 0, r, -0.01 * s, 0, r])
+    _visual(b, f"{prefix}ankle", "shoe", type=_CAPSULE, size=[0.038 * s, 0, 0],
+            fromto=[knee_x, 0, ankle_z, 0.55 * heel, 0, r])
+    _visual(b, f"{prefix}shank", "trousers", type=_CAPSULE, size=[0.05 * s, 0, 0],
+            fromto=[knee_x, 0, ankle_z, knee_x, 0, knee_z])
+
+
+def _draw_thigh(b, body: BodyModel, prefix: str) -> None:
+    """Segment 2: the thigh, knee to hip."""
+    s = body.height / 1.75
+    ex, ez = body.segments[1].end
+    _visual(b, f"{prefix}thigh_geom", "trousers", type=_CAPSULE, size=[0.068 * s, 0, 0],
+            fromto=[0, 0, 0, ex, 0, ez])
+
+
+def _draw_hat(b, body: BodyModel, prefix: str) -> None:
+    """Segment 3: pelvis, trunk, neck and head (eye and nose face forward), and the arm
+    hanging along the trunk from the shoulder, as in the mass model."""
+    s = body.height / 1.75
+    top = body.segments[2].end[1]
+    trunk, head = _length(body, "trunk"), _length(body, "head")
+    _visual(b, f"{prefix}pelvis", "trousers", type=_CAPSULE, size=[0.105 * s, 0, 0],
+            fromto=[0, 0, 0.02 * s, 0, 0, 0.12 * s])
+    _visual(b, f"{prefix}trunk", "shirt", type=_CAPSULE, size=[0.11 * s, 0, 0],
+            fromto=[0, 0, 0.16 * s, 0, 0, trunk - 0.07 * s])
+    centre = top - 0.56 * head
+    _visual(b, f"{prefix}neck", "skin", type=_CAPSULE, size=[0.042 * s, 0, 0],
+            fromto=[0, 0, trunk - 0.05 * s, 0.01 * s, 0, centre])
+    _visual(b, f"{prefix}head", "skin", type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            size=[0.5 * head, 0.42 * head, 0.56 * head], pos=[0.01 * s, 0, centre])
+    _visual(b, f"{prefix}nose", "skin", type=_SPHERE, size=[0.018 * s, 0, 0],
+            pos=[0.01 * s + 0.5 * head, 0, centre - 0.05 * s])
+    _visual(b, f"{prefix}eye", "eye", type=_SPHERE, size=[0.011 * s, 0, 0],
+            pos=[0.01 * s + 0.37 * head, -0.25 * head, centre + 0.015 * s])
+    shoulder = trunk - 0.05 * s
+    elbow = shoulder - _length(body, "upper_arm")
+    wrist = elbow - _length(body, "forearm")
+    y = -0.13 * s  # the near arm (the camera looks from -y)
+    _visual(b, f"{prefix}upper_arm", "shirt", type=_CAPSULE, size=[0.042 * s, 0, 0],
+            fromto=[0, y, shoulder, 0, y, elbow])
+    _visual(b, f"{prefix}forearm", "skin", type=_CAPSULE, size=[0.033 * s, 0, 0],
+            fromto=[0, y, elbow, 0, y, wrist])
+    _visual(b, f"{prefix}hand", "skin", type=_SPHERE, size=[0.04 * s, 0, 0],
+            pos=[0, y, wrist - 0.03 * s])
+
+
+_DRAW = (_draw_shank_foot, _draw_thigh, _draw_hat)
 
 
 def build_model(body: BodyModel = REFERENCE_BODY, n_copies: int = 1, **kwargs) -> mujoco.MjModel:
