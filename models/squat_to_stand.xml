@@ -27,7 +27,7 @@
   </asset>
 
   <worldbody>
-    <geom name="floor" size="8 10 0.05" type="plane" contype="0" conaffinity="0" material="floor"/>
+    <geom name="floor" size="8 10 1" type="plane" contype="0" conaffinity="0" material="floor"/>
     <geom name="toes" size="0.022 0.0240236" pos="0.0240236 0 0.022" quat="0.707107 0 -0.707107 0" type="capsule" contype="0" conaffinity="0" mass="0" material="shoe"/>
     <geom name="support" size="0.129717 0.27 0.001" pos="-0.0596699 0 0.001" type="box" contype="0" conaffinity="0" mass="0" material="support"/>
     <camera name="side" quat="0.707107 0.707107 0 0" pos="0 -3.2 0.95"/>

@@ -36,13 +36,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--render-frames", type=int, default=100,
                         help="frames per rendering measurement (0: skip rendering)")
     parser.add_argument("--render-only", action="store_true", help="skip the physics rows")
+    parser.add_argument("--baseline-xml", default=None,
+                        help="also time a plain render of this MJCF, e.g. the model before the "
+                             "rollout renderer: git show 7f651ba:models/squat_to_stand.xml")
     args = parser.parse_args(argv)
     if args.render_frames < 0:
         parser.error("--render-frames: must be >= 0")
     if not args.render_only:
         _bench_physics(args)
     if args.render_frames:
-        _bench_render(args.render_frames)
+        _bench_render(args.render_frames, baseline_xml=args.baseline_xml)
     return 0
 
 
@@ -104,7 +107,7 @@ def _bench_physics(args: argparse.Namespace) -> None:
     print(f"target: vector env >= 0.50 x raw per env step -> {best_vec / raw_rate:.2f} ({verdict})")
 
 
-def _bench_render(n_frames: int, size: int = 480) -> None:
+def _bench_render(n_frames: int, size: int = 480, baseline_xml: str | None = None) -> None:
     """Frames/s of the plain render and of the rollout renderer, at ``size`` x ``size``."""
     import os
     import tempfile
@@ -157,19 +160,34 @@ def _bench_render(n_frames: int, size: int = 480) -> None:
             pass
 
     tmp = Path(tempfile.mkdtemp())
-    rows = [("env.render() (plain, baseline)", _rate(plain, n_frames, 2)),
-            ("rollout renderer, no overlay", _rate(lambda: decorated(bare), n_frames, 2)),
-            ("rollout renderer + overlay", _rate(decorated, n_frames, 2)),
-            ("2 panels side by side (pictures/s)", _rate(lambda: consume(pair()), n_frames, 2)),
-            ("2 panels + H.264 MP4 (pictures/s)",
-             _rate(lambda: write_mp4(pair(), tmp / "b.mp4", 50), n_frames, 2))]
+    rows = [("env.render() (plain render of this model)", _rate(plain, n_frames, 2))]
+    if baseline_xml:
+        old = mujoco.MjModel.from_xml_path(baseline_xml)
+        data = mujoco.MjData(old)
+        with mujoco.Renderer(old, height=size, width=size) as renderer:
+            def old_plain():
+                for k in range(n_frames):
+                    data.qpos[:3] = poses[k]
+                    mujoco.mj_forward(old, data)  # lights too: mj_kinematics alone leaves them off
+                    renderer.update_scene(data, camera="side")
+                    renderer.render()
+
+            rows.insert(0, (f"plain render of {Path(baseline_xml).name}",
+                            _rate(old_plain, n_frames, 2)))
+    rows += [
+        ("rollout renderer, no overlay", _rate(lambda: decorated(bare), n_frames, 2)),
+        ("rollout renderer + overlay", _rate(decorated, n_frames, 2)),
+        ("2 panels side by side (pictures/s)", _rate(lambda: consume(pair()), n_frames, 2)),
+        ("2 panels + H.264 MP4 (pictures/s)",
+         _rate(lambda: write_mp4(pair(), tmp / "b.mp4", 50), n_frames, 2)),
+    ]
     for r in (*renderers, bare):
         r.close()
     for env in envs:
         env.close()
-    base = rows[0][1]
-    print(f"\nrendering at {size}x{size} ({n_frames} frames, best of 2)")
-    print(f"{'what':48s} {'frames/s':>12s} {'vs plain':>8s}")
+    base = rows[0][1]  # the first row is the baseline
+    print(f"\nrendering at {size}x{size} ({n_frames} frames, best of 2; baseline: first row)")
+    print(f"{'what':48s} {'frames/s':>12s} {'vs base':>8s}")
     for label, rate in rows:
         print(f"{label:48s} {rate:12.1f} {rate / base:8.2f}")
 

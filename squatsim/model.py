@@ -39,6 +39,9 @@ _MATERIALS = {
     "support": ((0.3, 0.75, 0.4, 1), 0.0),
 }
 _GRID_CELL = 0.25  # m: the floor grid's spacing, for scale
+# m: the quads MuJoCo draws the floor plane with (its third size); the grid is the texture, so
+# coarse quads look the same and halve the cost of a frame under software GL
+_FLOOR_QUAD = 1.0
 
 
 def build_spec(
@@ -66,7 +69,7 @@ def build_spec(
     _add_looks(spec)
     world = spec.worldbody
     world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 2 * n_copies + 8, 0.05],
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 2 * n_copies + 8, _FLOOR_QUAD],
         material="floor", contype=0, conaffinity=0,
     )
     world.add_light(
