@@ -21,6 +21,7 @@ def zero_policy(obs: np.ndarray) -> np.ndarray:
 
 
 def random_policy(seed: int | None = None) -> Policy:
+    """Uniform random normalised torques (seeded)."""
     rng = np.random.default_rng(seed)
     return lambda obs: rng.uniform(-1, 1, 3).astype(np.float32)
 
@@ -85,6 +86,7 @@ class EpisodeRun:
 
     @property
     def time(self) -> float:
+        """Episode time of the current state (s)."""
         return float(self._times[-1])
 
     def record(self) -> Episode:
