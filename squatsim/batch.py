@@ -56,6 +56,9 @@ class SquatBatch:
         perturbation_gain: float = 30.0,
         joint_damping: float = 0.0,
         omega_range: tuple[float, float] | None = None,
+        support: str = "thesis",
+        friction: float | None = None,
+        backward_push: bool = False,
     ) -> None:
         if omega_range is not None:
             low, high = (float(v) for v in omega_range)
@@ -66,7 +69,8 @@ class SquatBatch:
         self.omega_range = omega_range
         self.sim = BatchedSquatSim(n, body, frame_skip=frame_skip,
                                    perturbation_gain=perturbation_gain,
-                                   joint_damping=joint_damping)
+                                   joint_damping=joint_damping, support=support,
+                                   friction=friction, backward_push=backward_push)
         self.n, self.body = n, body
         self.task = SquatTask(task, body)
         self.start = start
@@ -83,7 +87,9 @@ class SquatBatch:
                           frame_skip=self.sim.frame_skip,
                           perturbation_gain=self.sim.perturbation_gain,
                           joint_damping=float(self.sim.model.dof_damping[0]),
-                          omega_range=omega_range or self.omega_range)
+                          omega_range=omega_range or self.omega_range,
+                          support=self.sim.support, friction=self.sim.friction,
+                          backward_push=self.sim.backward_push)
 
     @property
     def observation_size(self) -> int:
@@ -142,7 +148,8 @@ class SquatBatch:
         com[diverged] = np.nan
         reward, code, terms = self.task.evaluate(
             sim.qpos, sim.qvel, com, vel, sim.head_height, a, self.time,
-            None if self.omega_range is None else self.omegas)
+            None if self.omega_range is None else self.omegas,
+            sim.lost_footing if sim.support == "foot" else None)
         info = {"com": com, "com_velocity": vel, "torque": sim.torque, "omega": self.omegas.copy(),
                 "perturbation_force": sim.perturbation.copy(), "time": self.time.copy(), **terms}
         return reward, code, info

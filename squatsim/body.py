@@ -202,6 +202,16 @@ class BodyModel:
         return np.array([s.mass for s in self.segments])
 
     @property
+    def heel_x(self) -> float:
+        """Heel position along the floor relative to the MTP joint (m, negative: behind it)."""
+        return -MTP_FROM_HEEL * self.foot_length
+
+    @property
+    def toe_x(self) -> float:
+        """Toe-tip position along the floor relative to the MTP joint (m, ahead of it)."""
+        return (1.0 - MTP_FROM_HEEL) * self.foot_length
+
+    @property
     def hip_height(self) -> float:
         """Hip height in the standing pose (m)."""
         return self.segments[0].end[1] + self.segments[1].end[1]

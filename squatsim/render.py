@@ -34,6 +34,7 @@ DECOR_DEPTH = 0.25  # m towards the camera (-y) from the body's plane: decoratio
 _OUTCOME_TEXT = {
     "success": "stood up", "time_limit": "failed: time limit", "head_low": "failed: fell",
     "joint_limit": "failed: joint limit", "nonfinite": "failed: diverged",
+    "lost_footing": "failed: lost footing",
 }
 
 

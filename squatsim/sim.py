@@ -6,6 +6,16 @@ recomputed every physics substep: ``mj_step1`` computes kinematics and velocitie
 distributed over the bodies in proportion to their mass through ``xfrc_applied`` (which acts at
 each body's COM, so the resultant acts at the whole-body COM with no moment about it), then
 ``mj_step2`` integrates. All copies are handled by vectorised numpy between those two calls.
+
+Foot support (``support="foot"``): the floor can only push, with its centre of
+pressure between heel and toe tip, so the moment it exerts about the MTP pin lies in
+``[-(toe - mtp) Fz, (mtp - heel) Fz]`` with ``Fz >= 0`` the vertical reaction. Every substep the
+MTP torque is clipped to that interval, solved exactly (``Fz`` depends on the accelerations and
+so on the MTP torque itself; see :func:`support_bounds`); ``Fz < 0`` (the feet would leave
+the floor) and, with a ``friction`` coefficient, ``|Fx| > friction * Fz`` (they would slide) set
+``lost_footing``, which the task scores as a failure. ``support="thesis"`` (the default for now)
+is the thesis's pinned joint with only the fixed torque limit. ``backward_push=True`` makes the
+push resist rising only (eq. 12 as printed also pushes a falling body forward).
 """
 
 from __future__ import annotations
@@ -14,7 +24,11 @@ import mujoco
 import numpy as np
 
 from squatsim.body import REFERENCE_BODY, BodyModel
+from squatsim.dynamics import GRAVITY, TILT_MAP, push_velocity
 from squatsim.model import TIMESTEP, build_model
+
+SUPPORT_MODELS = ("foot", "thesis")
+_JOINT_SIGNS = np.array([1.0, -1.0, 1.0])  # hinge axes +y, -y, +y: forward tilt per radian
 
 _BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
               mujoco.mjtWarning.mjWARN_BADQACC)
@@ -32,11 +46,21 @@ class BatchedSquatSim:
         perturbation_gain: float = 30.0,
         timestep: float = TIMESTEP,
         joint_damping: float = 0.0,
+        support: str = "thesis",
+        friction: float | None = None,
+        backward_push: bool = False,
     ) -> None:
         if frame_skip < 1:
             raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
-        self.n, self.body, self.frame_skip = n, body, frame_skip
+        if support not in SUPPORT_MODELS:
+            raise ValueError(f"support must be one of {SUPPORT_MODELS}, got {support!r}")
+        if not np.isfinite(perturbation_gain):
+            raise ValueError(f"perturbation_gain must be finite, got {perturbation_gain}")
+        self.n, self.body, self.frame_skip, self.support = n, body, frame_skip, support
+        if friction is not None and not friction > 0:
+            raise ValueError(f"friction must be positive or None, got {friction}")
         self.perturbation_gain = float(perturbation_gain)
+        self.friction, self.backward_push = friction, bool(backward_push)
         self.model = build_model(body, n, timestep=timestep, joint_damping=joint_damping)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -49,6 +73,18 @@ class BatchedSquatSim:
         self.head_site = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE,
                                    ("" if n == 1 else f"b{i}_") + "head_top") for i in range(n)])
         self.perturbation = np.zeros(n)
+        # foot support: subtree masses of the three segments, and the read-outs of the last substep
+        masses = m.body_mass[self.body_ids]
+        self._chain_mass = float(masses[0].sum())
+        self._subtree_mass = np.cumsum(masses[:, ::-1], axis=1)[:, ::-1]
+        self._gear = m.actuator_gear[:, 0].reshape(n, 3)
+        self._mtp_dofs = np.zeros((1, m.nv))
+        self._mtp_dofs[0, 0::3] = 1.0
+        self.ground_force = np.full(n, np.nan)  # vertical reaction Fz (N)
+        self.cop = np.full(n, np.nan)  # centre of pressure, m ahead of the MTP joint
+        self.shear = np.full(n, np.nan)  # horizontal reaction Fx (N, forward positive)
+        # the foot left the floor (Fz < 0) or slid (|Fx| > friction * Fz) in the last step
+        self.lost_footing = np.zeros(n, dtype=bool)
         self.diverged_steps = 0  # steps in which some copy blew up (MuJoCo's counts are reset)
         self._bind_views()
         self.forward()
@@ -85,7 +121,7 @@ class BatchedSquatSim:
         self.qvel[index] = qvel
 
     def _apply_perturbation(self) -> None:
-        vy = self.data.subtree_linvel[self.roots, 2]
+        vy = push_velocity(self.data.subtree_linvel[self.roots, 2], self.backward_push)
         force = -self.perturbation_gain * self.body.mass * vy
         self.perturbation[:] = force
         self.data.xfrc_applied[self.body_ids, 0] = force[:, None] * self.mass_fraction
@@ -115,12 +151,53 @@ class BatchedSquatSim:
         # count compared with an earlier count misses every blow-up after the first: start at 0
         for k in _BAD_STATE:
             d.warning[k].number = 0
+        desired_mtp = self.ctrl[:, 0].copy()
+        self.lost_footing[:] = False
         for _ in range(self.frame_skip):
             self._apply_perturbation()
+            self._apply_support(desired_mtp)
             mujoco.mj_step2(m, d)
             mujoco.mj_step1(m, d)
             mujoco.mj_subtreeVel(m, d)
+        if self.support == "foot":
+            self.ctrl[:, 0] = desired_mtp
         return any(d.warning[k].number for k in _BAD_STATE)
+
+    def _apply_support(self, desired_mtp: np.ndarray) -> None:
+        """Clip the MTP torque to what the foot can deliver in this state (see module doc)."""
+        if self.support != "foot":
+            return
+        d, n = self.data, self.n
+        origin = d.xpos[self.body_ids][..., [0, 2]]  # (n, 3, 2): joint positions (x, z)
+        rel = d.subtree_com[self.body_ids][..., [0, 2]] - origin
+        weight = _JOINT_SIGNS * self._subtree_mass / self._chain_mass
+        jac_x, jac_z = weight * rel[..., 1], -weight * rel[..., 0]  # d(COM)/dq, (n, 3) each
+        # COM acceleration at zero joint acceleration (centripetal): each segment's link vector
+        moment = self._subtree_mass[..., None] * rel
+        link = moment - np.concatenate([moment[:, 1:], np.zeros((n, 1, 2))], axis=1)
+        tilt_rate = self.qvel @ np.array(TILT_MAP).T
+        acc0 = -(tilt_rate[..., None] ** 2 * link).sum(1) / self._chain_mass  # (n, 2)
+        push = self.perturbation * self._chain_mass / self.body.mass
+        torque = self._gear * np.column_stack([np.zeros(n), self.ctrl[:, 1:]])
+        force = (torque + push[:, None] * jac_x + d.qfrc_passive.reshape(n, 3)
+                 - d.qfrc_bias.reshape(n, 3))
+        qacc = np.empty((2, self.model.nv))
+        mujoco.mj_solveM(self.model, d, qacc, np.vstack([force.reshape(1, -1), self._mtp_dofs]))
+        qacc = qacc.reshape(2, n, 3)
+        fz0 = self._chain_mass * (GRAVITY + acc0[:, 1] + (jac_z * qacc[0]).sum(1))
+        dfz = self._chain_mass * (jac_z * qacc[1]).sum(1)
+        low, high = support_bounds(fz0, dfz, self.body.heel_x, self.body.toe_x)
+        limit = self._gear[:, 0]
+        tau = np.clip(desired_mtp * limit, np.maximum(low, -limit), np.minimum(high, limit))
+        self.ctrl[:, 0] = tau / limit
+        self.ground_force = fz0 + dfz * tau
+        acc_x = acc0[:, 0] + (jac_x * (qacc[0] + qacc[1] * tau[:, None])).sum(1)
+        self.shear = self._chain_mass * acc_x - push
+        self.lost_footing |= self.ground_force < 0
+        if self.friction is not None:
+            self.lost_footing |= np.abs(self.shear) > self.friction * self.ground_force
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.cop = np.where(self.ground_force > 0, -tau / self.ground_force, np.nan)
 
     def _isolate(self, action: np.ndarray, start: tuple) -> np.ndarray:
         """The copies that blow up in this step (bodies are independent, so a set that blows up
@@ -179,3 +256,19 @@ class BatchedSquatSim:
     def energy(self) -> float:
         """Total mechanical energy of the whole model (J): potential + kinetic."""
         return float(self.data.energy[0] + self.data.energy[1])
+
+
+def support_bounds(
+    fz0: np.ndarray, dfz: np.ndarray, heel_x: float, toe_x: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """MTP torques ``[low, high]`` a foot can deliver when ``Fz = fz0 + dfz * tau``.
+
+    The floor's moment about the pin is ``-p Fz`` for a centre of pressure ``p`` (m ahead of the
+    MTP) in ``[heel_x, toe_x]``, so ``-toe_x Fz <= tau <= -heel_x Fz``; both ends are solved for
+    ``tau``. Where no torque keeps ``Fz >= 0`` (the body would leave the floor) both are 0.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        high = -heel_x * fz0 / (1.0 + heel_x * dfz)
+        low = -toe_x * fz0 / (1.0 + toe_x * dfz)
+    empty = ~(low <= high)
+    return np.where(empty, 0.0, low), np.where(empty, 0.0, high)

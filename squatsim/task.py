@@ -14,8 +14,12 @@ from squatsim.body import BodyModel
 from squatsim.model import standing_com_height
 
 # Why an episode ended; index 0 means it goes on.
-TERMINATION_REASONS = ("", "success", "nonfinite", "joint_limit", "head_low", "time_limit")
-RUNNING, SUCCESS, NONFINITE, JOINT_LIMIT, HEAD_LOW, TIME_LIMIT = range(6)
+TERMINATION_REASONS = ("", "success", "nonfinite", "joint_limit", "head_low", "time_limit",
+                       "lost_footing")
+RUNNING, SUCCESS, NONFINITE, JOINT_LIMIT, HEAD_LOW, TIME_LIMIT, LOST_FOOTING = range(7)
+REWARD_FORMS = ("cost", "thesis")
+#: Default ``safe_com_x`` of the cost form, in foot lengths ahead of the MTP joint.
+SAFE_COM_X_FEET = 1.0
 
 
 @dataclass(frozen=True)
@@ -25,15 +29,26 @@ class TaskConfig:
     ``fail_abs_height=True`` is the documented fix of eq. 14: the fail reward is
     ``fail_base - fail_height * |h_hat|`` so that failing lower costs more; ``False`` gives the
     thesis's literal ``fail_base - fail_height * h_hat`` (which pays a policy to fall).
+
+    ``reward="thesis"`` (default) is eq. 13-14 as printed, ``h_hat - omega * effort + (1 -
+    omega) * COM_x / scale``, whose steps *pay* in a forward lean, so waiting can pay.
+    ``reward="cost"`` makes every running step cost something, so that waiting never pays:
+    ``height_weight * min(h_hat, 0) - omega * effort - (1 - omega) * max(0, safe_com_x - COM_x)
+    / scale``, the safety term being the forward lean *missing* to ``safe_com_x``.
+    ``effort_power=2`` squares the effort term. See docs/deviations.md S14-S16.
     """
 
     omega: float = 0.5
+    reward: str = "thesis"
+    height_weight: float = 1.0  # weight of h_hat in the running reward (eq. 14: 1)
+    safe_com_x: float | None = None  # metres ahead of the MTP; None = SAFE_COM_X_FEET foot lengths
     success_reward: float = 1000.0
     fail_base: float = -100.0
     fail_height: float = 400.0
     fail_abs_height: bool = True
     com_x_scale: float | None = None  # metres; None = the body's foot length (0.26 m)
     effort_scale: float = 1.0  # normalised torque norm (per joint, RMS) that costs 1 per step
+    effort_power: float = 1.0  # 1: the norm of eq. 13; 2: its square (smooth, convex)
     success_height: float = 0.99
     success_speed: float = 0.1
     head_fail_fraction: float = 0.5
@@ -46,6 +61,14 @@ class TaskConfig:
             raise ValueError(f"time_limit must be positive, got {self.time_limit}")
         if self.com_x_scale is not None and not self.com_x_scale > 0:
             raise ValueError(f"com_x_scale must be positive, got {self.com_x_scale}")
+        if self.reward not in REWARD_FORMS:
+            raise ValueError(f"reward must be one of {REWARD_FORMS}, got {self.reward!r}")
+        if self.safe_com_x is not None and not np.isfinite(self.safe_com_x):
+            raise ValueError(f"safe_com_x must be finite, got {self.safe_com_x}")
+        if not (isinstance(self.height_weight, (int, float)) and self.height_weight >= 0):
+            raise ValueError(f"height_weight must be a number >= 0, got {self.height_weight!r}")
+        if self.effort_power not in (1.0, 2.0):
+            raise ValueError(f"effort_power must be 1 or 2, got {self.effort_power}")
         if not self.effort_scale > 0:
             raise ValueError(f"effort_scale must be positive, got {self.effort_scale}")
 
@@ -57,6 +80,8 @@ class SquatTask:
         self.config, self.body = config, body
         self.standing_height = standing_com_height(body)
         self.com_x_scale = config.com_x_scale or body.foot_length
+        self.safe_com_x = (SAFE_COM_X_FEET * body.foot_length if config.safe_com_x is None
+                           else config.safe_com_x)
         ranges = np.array(body.joint_ranges)
         self.q_low, self.q_high = ranges[:, 0], ranges[:, 1]
 
@@ -70,11 +95,13 @@ class SquatTask:
         action: np.ndarray,
         time: np.ndarray,
         omega: np.ndarray | None = None,
+        lost_footing: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Reward, termination code (see ``TERMINATION_REASONS``) and reward terms per body.
 
         ``action`` is the normalised torque in [-1, 1]; ``time`` the elapsed episode time (s);
-        ``omega`` a per-body weight (an omega-conditioned task), default ``config.omega``.
+        ``omega`` a per-body weight (an omega-conditioned task), default ``config.omega``;
+        ``lost_footing`` marks bodies whose foot left the floor or slid in this step: a failure.
         """
         c = self.config
         w = c.omega if omega is None else np.asarray(omega, dtype=float)
@@ -82,16 +109,23 @@ class SquatTask:
                   & np.isfinite(com_velocity).all(1))
         com = np.where(finite[:, None], com, 0.0)
         h_hat = com[:, 1] / self.standing_height - 1.0
-        effort = np.linalg.norm(action, axis=1) / (np.sqrt(action.shape[1]) * c.effort_scale)
-        com_x = com[:, 0] / self.com_x_scale
+        effort = (np.linalg.norm(action, axis=1) / (np.sqrt(action.shape[1]) * c.effort_scale)
+                  ) ** c.effort_power
         effort_term = -w * effort
-        safety_term = (1.0 - w) * com_x
+        if c.reward == "cost":
+            h_hat = np.minimum(h_hat, 0.0)
+            safety_term = -(1.0 - w) * np.maximum(self.safe_com_x - com[:, 0], 0.0) \
+                / self.com_x_scale
+        else:
+            safety_term = (1.0 - w) * com[:, 0] / self.com_x_scale
 
         code = np.full(len(h_hat), RUNNING)
         speed = np.linalg.norm(np.where(finite[:, None], com_velocity, 0.0), axis=1)
         code[time >= c.time_limit - 1e-9] = TIME_LIMIT
         code[(com[:, 1] >= c.success_height * self.standing_height)
              & (speed <= c.success_speed)] = SUCCESS
+        if lost_footing is not None:
+            code[lost_footing] = LOST_FOOTING
         code[head_height < c.head_fail_fraction * self.body.height] = HEAD_LOW
         code[((qpos < self.q_low) | (qpos > self.q_high)).any(1)] = JOINT_LIMIT
         code[~finite] = NONFINITE
@@ -100,11 +134,19 @@ class SquatTask:
         terminal = np.where(code == SUCCESS, c.success_reward,
                             np.where(code > SUCCESS, c.fail_base - c.fail_height * fail_h, 0.0))
         running = code == RUNNING
-        reward = np.where(running, h_hat + effort_term + safety_term, terminal)
+        reward = np.where(running, c.height_weight * h_hat + effort_term + safety_term, terminal)
         terms = {
-            "reward_height": np.where(running, h_hat, 0.0),
+            "reward_height": np.where(running, c.height_weight * h_hat, 0.0),
             "reward_effort": np.where(running, effort_term, 0.0),
             "reward_safety": np.where(running, safety_term, 0.0),
             "reward_terminal": terminal,
         }
         return reward, code, terms
+
+
+#: The candidate well-posed task of issue 11 (docs/deviations.md S14-S17): a cost per step that
+#: never pays to wait, a squared effort, a weak height term; with the foot-support physics
+#: :data:`WELL_POSED_PHYSICS`. Not yet the env's default.
+WELL_POSED_TASK = {"reward": "cost", "effort_power": 2.0, "height_weight": 0.1}
+#: Simulator options of the candidate task: a foot on the floor and a push that resists rising.
+WELL_POSED_PHYSICS = {"support": "foot", "backward_push": True}

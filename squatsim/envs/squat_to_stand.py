@@ -43,7 +43,8 @@ class SquatToStandEnv(gym.Env):
 
     ``h_hat = h / h_stand - 1`` with h the COM height and ``h_stand`` that of the standing pose.
     Success: COM height >= 99 % of ``h_stand`` and COM speed <= 0.1 m/s. Failure: a joint outside
-    its range, the head below 50 % of stature, a non-finite state, or ``time_limit`` reached. The
+    its range, the head below 50 % of stature, a non-finite state, ``time_limit`` reached, or
+    (``support="foot"``) the feet leaving the floor or sliding (``lost_footing``). The
     time limit is a failure with the fail reward (thesis), so it *terminates*; nothing truncates.
 
     ## Arguments
@@ -61,6 +62,13 @@ class SquatToStandEnv(gym.Env):
     | com_x_scale         | foot length      | metres of COM_x worth 1 in the cost            |
     | effort_scale        | 1.0              | normalised torque norm worth 1 in the cost     |
     | success_reward, fail_base, fail_height, fail_abs_height | 1000, -100, 400, True | TaskConfig |
+    | reward              | "thesis"         | eq. 14 as printed; "cost": no step pays (S14)  |
+    | safe_com_x          | foot length      | with "cost": lean (m) beyond which safety costs 0 |
+    | effort_power        | 1                | 1: the norm of eq. 13; 2: its square (S15)     |
+    | height_weight       | 1                | weight of h_hat in the running reward (S14)    |
+    | support             | "thesis"         | pinned MTP, +-limit; "foot": COP in the foot (S17) |
+    | friction            | None             | "foot" only: feet slide if abs(Fx) > friction*Fz |
+    | backward_push       | False            | True: the push resists rising only (S16)       |
     | joint_damping       | 0.0              | passive joint damping (N m s/rad)              |
     | render_mode         | None             | ``"rgb_array"`` for side-view frames            |
     | width, height       | 480, 480         | frame size in pixels                           |
@@ -91,6 +99,13 @@ class SquatToStandEnv(gym.Env):
         fail_abs_height: bool = True,
         com_x_scale: float | None = None,
         effort_scale: float = 1.0,
+        reward: str = "thesis",
+        safe_com_x: float | None = None,
+        effort_power: float = 1.0,
+        height_weight: float = 1.0,
+        support: str = "thesis",
+        friction: float | None = None,
+        backward_push: bool = False,
         joint_damping: float = 0.0,
         render_mode: str | None = None,
         width: int = 480,
@@ -101,14 +116,16 @@ class SquatToStandEnv(gym.Env):
         self.task_config = TaskConfig(
             omega=omega, success_reward=success_reward, fail_base=fail_base,
             fail_height=fail_height, fail_abs_height=fail_abs_height, com_x_scale=com_x_scale,
-            effort_scale=effort_scale,
+            effort_scale=effort_scale, reward=reward, safe_com_x=safe_com_x,
+            effort_power=effort_power, height_weight=height_weight,
             time_limit=time_limit,
         )
         start = StartConfig(depth=start_depth, noise_scale=reset_noise_scale,
                             **_given(knee=start_knee, hip=start_hip))
         self.batch = SquatBatch(1, self.task_config, start, body, frame_skip=frame_skip,
                                 perturbation_gain=perturbation_gain, joint_damping=joint_damping,
-                                omega_range=omega_range)
+                                omega_range=omega_range, support=support, friction=friction,
+                                backward_push=backward_push)
         self.omega = float(omega)
         self.body = body
         self.render_mode, self.width, self.height = render_mode, width, height
@@ -118,6 +135,7 @@ class SquatToStandEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self._renderer = None
         self._done = True
+        self._reason: str | None = None
 
     @property
     def dt(self) -> float:
@@ -129,7 +147,9 @@ class SquatToStandEnv(gym.Env):
         super().reset(seed=seed)
         self.batch.rngs[0] = self.np_random
         self.batch.reset([0])
-        self._done = False
+        self._done, self._reason = False, None
+        if self._renderer is not None:
+            self._renderer.reset()
         sim = self.batch.sim
         info = {"com": sim.com[0], "com_velocity": sim.com_velocity[0], "time": 0.0}
         return self.batch.observation()[0], info
@@ -140,22 +160,22 @@ class SquatToStandEnv(gym.Env):
         reward, code, info = self.batch.step(np.asarray(action)[None])
         terminated = bool(code[0] != RUNNING)
         self._done = terminated
-        return (self.batch.observation()[0], float(reward[0]), terminated, False,
-                SquatBatch.infos(info, code, [0])[0])
+        step_info = SquatBatch.infos(info, code, [0])[0]
+        self._reason = step_info.get("termination_reason")
+        return self.batch.observation()[0], float(reward[0]), terminated, False, step_info
 
     def render(self) -> np.ndarray | None:
+        """Side-view frame of :mod:`squatsim.render`: body, push arrow, COM trail, overlay."""
         if self.render_mode != "rgb_array":
             return None
-        import mujoco
+        from squatsim.render import RolloutRenderer, outcome_text
 
-        sim = self.batch.sim
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(sim.model, height=self.height, width=self.width)
-        com = sim.com[0]
-        sim.data.mocap_pos[0] = [com[0], -0.15, com[1]]
-        mujoco.mj_kinematics(sim.model, sim.data)
-        self._renderer.update_scene(sim.data, camera="side")
-        return self._renderer.render().copy()
+            self._renderer = RolloutRenderer(self.batch.sim, width=self.width,
+                                             height=self.height)
+        outcome = outcome_text(self._reason) if self._done and self._reason else None
+        return self._renderer.frame(float(self.batch.time[0]), float(self.batch.omegas[0]),
+                                    outcome=outcome)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -1,0 +1,391 @@
+"""The reference optimal-control solver: the optimum of the squat-to-stand task, by IPOPT.
+
+For a given omega, body and start state it finds the normalised torques that maximise the env's
+own return, by direct multiple shooting with CasADi and IPOPT on the env's own discrete
+dynamics: one shooting interval per control step (20 ms, torque held), integrated in the
+simulator's ten 2 ms semi-implicit Euler substeps with the push recomputed every substep
+(:mod:`squatsim.dynamics`, checked against MuJoCo). The running reward of each step is the
+task's (:class:`~squatsim.task.TaskConfig`) on the state after the step, the last step earns the
+success reward, and the same joint ranges, head rule, foot support and success rule are
+constraints. So :func:`replay` of a solution in the real simulator reproduces it open loop, and
+the env's return equals the solver's objective.
+
+The number of steps is an integer, so the final time is found by a search over it: each
+candidate is solved warm-started from its neighbour and the best return wins. The solver keeps
+small margins inside the support, friction, load and joint-range limits (``OptimalConfig``), so
+that the simulator's own clipping of the MTP torque never acts on a solution.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from squatsim.batch import DEFAULT_START_HIP, DEFAULT_START_KNEE
+from squatsim.body import REFERENCE_BODY, BodyModel
+from squatsim.dynamics import (
+    GRAVITY,
+    chain_terms,
+    horizontal_reaction,
+    vertical_reaction,
+)
+from squatsim.model import TIMESTEP, squat_pose, standing_com_height
+from squatsim.task import SUCCESS, TERMINATION_REASONS, SquatTask, TaskConfig
+
+FRAME_SKIP = 10
+CONTROL_DT = TIMESTEP * FRAME_SKIP
+_EFFORT_EPS = 1e-3  # smooths |u| at u = 0 (effort_power 1 only)
+
+
+@dataclass(frozen=True)
+class OptimalConfig:
+    """The physics options of the env the solution is for, the solver's margins and settings."""
+
+    support: str = "foot"
+    perturbation_gain: float = 30.0
+    backward_push: bool = True
+    friction: float | None = None
+    support_margin: float = 0.2  # fraction of the heel and toe lever the solver leaves unused
+    min_load: float = 0.2  # fraction of body weight the solver keeps on the feet
+    friction_margin: float = 0.1
+    range_margin: float = 0.05  # rad kept from each end of a joint range
+    initial_steps: int = 90
+    tol: float = 1e-6
+    max_iter: int = 600
+
+    def __post_init__(self) -> None:
+        if self.support not in ("foot", "thesis"):
+            raise ValueError(f"optimal: support must be 'foot' or 'thesis', got {self.support!r}")
+        if not 10 <= self.initial_steps <= 1000:
+            raise ValueError(f"optimal: initial_steps must be in [10, 1000], got "
+                             f"{self.initial_steps}")
+
+    def env_kwargs(self) -> dict:
+        """The simulator options this solution is optimal for (the margins are the solver's)."""
+        return {"support": self.support, "perturbation_gain": self.perturbation_gain,
+                "backward_push": self.backward_push,
+                "friction": self.friction if self.support == "foot" else None}
+
+
+@dataclass(frozen=True)
+class OptimalSolution:
+    """One optimal rise at the env's control steps: ``K + 1`` states and ``K`` torques.
+
+    ``predicted_return`` is the solver's objective: the env's return of these torques.
+    """
+
+    omega: float
+    q: np.ndarray  # (K+1, 3) rad
+    qd: np.ndarray  # (K+1, 3) rad/s
+    action: np.ndarray  # (K, 3) normalised torques in [-1, 1]
+    predicted_return: float
+    converged: bool
+    status: str
+    iterations: int
+    solve_seconds: float
+    raw: np.ndarray = field(repr=False)  # the NLP's decision vector (for warm starts)
+
+    @property
+    def steps(self) -> int:
+        return len(self.action)
+
+    @property
+    def duration(self) -> float:
+        return self.steps * CONTROL_DT
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self.steps + 1) * CONTROL_DT
+
+
+def start_state(body: BodyModel = REFERENCE_BODY, knee: float = float(DEFAULT_START_KNEE),
+                hip: float = float(DEFAULT_START_HIP)) -> np.ndarray:
+    """The env's noise-free start: the full squat with the COM over the MTP, at rest (6,)."""
+    return np.concatenate([squat_pose(body, knee, hip), np.zeros(3)])
+
+
+class OptimalSolver:
+    """The optimal-control problem of one body and task; :meth:`solve` for each omega and start.
+
+    >>> solver = OptimalSolver(REFERENCE_BODY, TaskConfig())   # doctest: +SKIP
+    >>> sol = solver.solve(0.5)                                 # doctest: +SKIP
+    >>> sol.duration, sol.predicted_return                      # doctest: +SKIP
+    """
+
+    def __init__(self, body: BodyModel = REFERENCE_BODY, task: TaskConfig = TaskConfig(),
+                 config: OptimalConfig = OptimalConfig()) -> None:
+        self.body, self.task, self.config = body, replace(task, omega=0.5), config
+        self._last: OptimalSolution | None = None
+
+    def solve(self, omega: float, start: np.ndarray | None = None,
+              warm_start: OptimalSolution | None = None) -> OptimalSolution:
+        """The optimum at ``omega`` from ``start`` (q, qd; default :func:`start_state`)."""
+        if not (isinstance(omega, (int, float)) and 0.0 <= float(omega) <= 1.0):
+            raise ValueError(f"omega must be a number in [0, 1], got {omega!r}")
+        x0 = start_state(self.body) if start is None else np.asarray(start, dtype=float)
+        if x0.shape != (6,) or not np.isfinite(x0).all():
+            raise ValueError(f"start must be 6 finite numbers (q, qd), got {x0!r}")
+        guess = warm_start or self._last
+        steps = guess.steps if guess is not None else self.config.initial_steps
+        max_steps = int(round(self.task.time_limit / CONTROL_DT)) - 1
+        tried: dict[int, OptimalSolution] = {}
+
+        def attempt(k: int, seed: OptimalSolution | None) -> OptimalSolution:
+            if k not in tried:
+                tried[k] = self._solve_steps(k, float(omega), x0, seed)
+            return tried[k]
+
+        best = attempt(steps, guess)
+        # pattern search on the step count: coarse strides from a cold start, fine ones when a
+        # neighbouring solution (another omega or start) already put it close
+        for stride in ((8, 4, 2, 1) if guess is None else (2, 1)):
+            improved = True
+            while improved:
+                improved = False
+                for k in (best.steps + stride, best.steps - stride):
+                    if 10 <= k <= max_steps and k not in tried:
+                        cand = attempt(k, best)
+                        if _better(cand, best):
+                            best, improved = cand, True
+                            break
+        self._last = best if best.converged else self._last
+        return best
+
+    def _solve_steps(self, steps: int, omega: float, x0: np.ndarray,
+                     seed: OptimalSolution | None) -> OptimalSolution:
+        nlp = _problem(self.body, self.task, self.config, steps)
+        params = np.concatenate([[omega], x0])
+        inits = ([nlp.resample(seed, x0)] if seed is not None else []) + [nlp.initial_guess(x0)]
+        best = None
+        for init in inits:
+            sol = nlp.run(init, params, omega)
+            if best is None or _better(sol, best):
+                best = sol
+            if sol.converged:
+                break
+        return best
+
+
+def _better(a: OptimalSolution, b: OptimalSolution) -> bool:
+    if a.converged != b.converged:
+        return a.converged
+    return a.predicted_return > b.predicted_return + 1e-9
+
+
+@lru_cache(maxsize=64)
+def _problem(body: BodyModel, task: TaskConfig, config: OptimalConfig, steps: int) -> _Shooting:
+    return _Shooting(body, task, config, steps)
+
+
+class _Shooting:
+    """The NLP for a fixed number of control steps (see the module docstring)."""
+
+    def __init__(self, body: BodyModel, task: TaskConfig, config: OptimalConfig,
+                 steps: int) -> None:
+        self.body, self.task, self.config, self.k = body, task, config, steps
+        rules = SquatTask(task, body)
+        limits = np.array(body.torque_limits)
+        h_stand = standing_com_height(body)
+        weight = sum(s.mass for s in body.segments) * GRAVITY
+
+        # one 2 ms substep of the simulator: the accelerations are variables, tied to the state
+        # by the equations of motion, and semi-implicit Euler carries the state to the next one
+        q, qd, qdd, u = (ca.SX.sym(name, 3) for name in ("q", "qd", "qdd", "u"))
+        tau = u * limits
+        terms = chain_terms(body, [q[i] for i in range(3)], [qd[i] for i in range(3)],
+                            config.perturbation_gain, backward_only=config.backward_push,
+                            sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt)
+        mass = ca.vertcat(*[ca.horzcat(*row) for row in terms.mass_matrix])
+        outputs = [ca.mtimes(mass, qdd) - tau - ca.vertcat(*terms.bias)]
+        if config.support == "foot":
+            fz = vertical_reaction(terms, body, [qdd[i] for i in range(3)])
+            keep = 1.0 - config.support_margin
+            limits_g = [-keep * body.heel_x * fz - tau[0], tau[0] + keep * body.toe_x * fz,
+                        fz - config.min_load * weight]
+            if config.friction is not None:
+                fx = horizontal_reaction(terms, body, [qdd[i] for i in range(3)])
+                mu = config.friction * (1.0 - config.friction_margin)
+                limits_g += [mu * fz - fx, mu * fz + fx]
+            outputs.append(ca.vertcat(*limits_g))
+        substep = ca.Function("substep", [q, qd, qdd, u], outputs)
+        view = ca.Function("view", [q, qd], [ca.vertcat(*terms.com), ca.vertcat(*terms.com_vel),
+                                            terms.head_z])
+
+        # decision vector: per substep j [q, qd, qdd] (9), then the final state (6), then per
+        # control step [u (3), safety shortfall after the step (1)]
+        width, n_sub = 9, steps * FRAME_SKIP
+        w = ca.MX.sym("w", width * n_sub + 6 + 4 * steps)
+        h = TIMESTEP
+        p = ca.MX.sym("p", 7)  # omega, x0 (6)
+        omega = p[0]
+        blocks = ca.reshape(w[: width * n_sub], width, n_sub)
+        end = w[width * n_sub: width * n_sub + 6]
+        Q = ca.horzcat(blocks[0:3, :], end[0:3])
+        QD = ca.horzcat(blocks[3:6, :], end[3:6])
+        QDD = blocks[6:9, :]
+        controls = ca.reshape(w[width * n_sub + 6: width * n_sub + 6 + 4 * steps], 4, steps)
+        U, S = controls[0:3, :], controls[3, :]
+        U_sub = ca.repmat(U, FRAME_SKIP, 1)
+        U_sub = ca.reshape(U_sub, 3, n_sub)  # each control step's torque for its ten substeps
+        sub_out = substep.map(n_sub)(Q[:, :-1], QD[:, :-1], QDD, U_sub)
+        after = slice(FRAME_SKIP, None, FRAME_SKIP)  # the states after each control step
+        com, vel, head = view.map(steps)(Q[:, after], QD[:, after])
+
+        g, lbg, ubg = [], [], []
+
+        def constrain(expr: ca.MX, low: float, high: float) -> None:
+            expr = ca.vec(expr)
+            g.append(expr)
+            lbg.append(np.full(expr.shape[0], low))
+            ubg.append(np.full(expr.shape[0], high))
+
+        constrain(Q[:, 0] - p[1:4], 0.0, 0.0)
+        constrain(QD[:, 0] - p[4:7], 0.0, 0.0)
+        constrain(sub_out[0], 0.0, 0.0)
+        constrain(QD[:, 1:] - QD[:, :-1] - h * QDD, 0.0, 0.0)
+        constrain(Q[:, 1:] - Q[:, :-1] - h * QD[:, 1:], 0.0, 0.0)
+        if config.support == "foot":
+            constrain(sub_out[1], 0.0, np.inf)
+        constrain(head - task.head_fail_fraction * body.height - 0.01, 0.0, np.inf)
+        constrain(com[1, -1] - (task.success_height + 1e-3) * h_stand, 0.0, np.inf)
+        constrain(ca.sumsqr(vel[:, -1]), 0.0, (0.95 * task.success_speed) ** 2)
+
+        if task.effort_power == 2.0:
+            effort = ca.sum1(U ** 2) / (3.0 * task.effort_scale ** 2)
+        else:
+            effort = ca.sqrt(ca.sum1(U ** 2) + _EFFORT_EPS ** 2) / (np.sqrt(3) * task.effort_scale)
+        h_hat = com[1, :] / h_stand - 1.0
+        if task.reward == "cost":
+            constrain(S - (rules.safe_com_x - com[0, :]) / rules.com_x_scale, 0.0, np.inf)
+            safety = -(1.0 - omega) * S
+            h_term = ca.fmin(h_hat, 0.0)
+        else:
+            safety = (1.0 - omega) * com[0, :] / rules.com_x_scale
+            h_term = h_hat
+        reward = task.height_weight * h_term - omega * effort + safety
+        # every step but the last is running; the last one succeeds
+        objective = -(ca.sum2(reward[:, :-1]) + task.success_reward)
+
+        q_low = rules.q_low + config.range_margin
+        q_high = rules.q_high - config.range_margin
+        # the env checks the joint ranges after each control step; the substeps between are free
+        sub_low = np.tile(np.concatenate([[-np.inf] * 9]), (n_sub, 1))
+        sub_high = -sub_low
+        sub_low[FRAME_SKIP::FRAME_SKIP, :3], sub_high[FRAME_SKIP::FRAME_SKIP, :3] = q_low, q_high
+        self.lbw = np.concatenate([sub_low.ravel(), q_low, [-np.inf] * 3,
+                                   np.tile([-1.0, -1.0, -1.0, 0.0], steps)])
+        self.ubw = np.concatenate([sub_high.ravel(), q_high, [np.inf] * 3,
+                                   np.tile([1.0, 1.0, 1.0, np.inf], steps)])
+        self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self.width, self.n_sub = width, n_sub
+        self.solver = ca.nlpsol("squat", "ipopt", {"x": w, "p": p, "f": objective,
+                                                   "g": ca.vertcat(*g)}, {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.tol": config.tol, "ipopt.max_iter": config.max_iter,
+            "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 10,
+            "ipopt.mu_strategy": "adaptive"})
+
+    def _pack(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Decision vector from states at the control steps (K+1, 3) and torques (K, 3)."""
+        src = np.arange(self.k + 1) * FRAME_SKIP
+        dst = np.arange(self.n_sub + 1)
+        qs = np.column_stack([np.interp(dst, src, q[:, j]) for j in range(3)])
+        qds = np.column_stack([np.interp(dst, src, qd[:, j]) for j in range(3)])
+        qdds = np.diff(qds, axis=0) / TIMESTEP
+        blocks = np.column_stack([qs[:-1], qds[:-1], qdds])
+        return np.concatenate([blocks.ravel(), qs[-1], qds[-1],
+                               np.column_stack([u, np.ones(self.k)]).ravel()])
+
+    def initial_guess(self, x0: np.ndarray) -> np.ndarray:
+        """A smooth rise in joint space from the start to upright over the steps."""
+        s = np.linspace(0.0, 1.0, self.k + 1)
+        blend = 3 * s ** 2 - 2 * s ** 3
+        t_total = self.k * CONTROL_DT
+        q = x0[:3][None, :] * (1 - blend)[:, None]
+        qd = -x0[:3][None, :] * (6 * s - 6 * s ** 2)[:, None] / t_total
+        u = np.tile([0.1, -0.5, 0.2], (self.k, 1))
+        return self._pack(q, qd, u)
+
+    def resample(self, sol: OptimalSolution, x0: np.ndarray) -> np.ndarray:
+        """Another solution stretched to this step count (a warm start)."""
+        stretch = sol.steps / self.k
+        src = np.linspace(0.0, 1.0, sol.steps + 1)
+        dst = np.linspace(0.0, 1.0, self.k + 1)
+        q = np.column_stack([np.interp(dst, src, sol.q[:, j]) for j in range(3)])
+        qd = np.column_stack([np.interp(dst, src, sol.qd[:, j]) for j in range(3)])
+        u = np.column_stack([np.interp(dst[:-1], src[:-1], sol.action[:, j]) for j in range(3)])
+        q[0], qd[0] = x0[:3], x0[3:]
+        return self._pack(q, qd * stretch, u)
+
+    def run(self, init: np.ndarray, params: np.ndarray, omega: float) -> OptimalSolution:
+        start = _time.perf_counter()
+        out = self.solver(x0=init, p=params, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg,
+                          ubg=self.ubg)
+        seconds = _time.perf_counter() - start
+        stats = self.solver.stats()
+        raw = np.asarray(out["x"]).ravel()
+        n = self.width * self.n_sub
+        blocks = raw[:n].reshape(self.n_sub, self.width)[::FRAME_SKIP]
+        q = np.vstack([blocks[:, 0:3], raw[n:n + 3]])
+        qd = np.vstack([blocks[:, 3:6], raw[n + 3:n + 6]])
+        controls = raw[n + 6: n + 6 + 4 * self.k].reshape(self.k, 4)
+        status = str(stats["return_status"])
+        return OptimalSolution(
+            omega=omega, q=q, qd=qd, action=np.clip(controls[:, :3], -1.0, 1.0),
+            predicted_return=-float(out["f"]),
+            converged=status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"),
+            status=status, iterations=int(stats["iter_count"]), solve_seconds=seconds, raw=raw)
+
+
+# -- playing a solution in the simulator -----------------------------------------------------
+
+@dataclass(frozen=True)
+class Replay:
+    """A solution played in the env: per control step, and the env's own return and outcome."""
+
+    time: np.ndarray
+    com: np.ndarray  # (T+1, 2) m
+    torque: np.ndarray  # (T+1, 3) N m (the first row is the start, zero)
+    episode_return: float
+    success: bool
+    termination_reason: str
+
+
+def replay(solution: OptimalSolution, body: BodyModel = REFERENCE_BODY,
+           task: TaskConfig | None = None, start: np.ndarray | None = None,
+           config: OptimalConfig = OptimalConfig(), *, hold: int = 25,
+           kp: float = 300.0, kd: float = 10.0) -> Replay:
+    """Play ``solution`` in :class:`~squatsim.batch.SquatBatch` (the env's physics and task)
+    from the same start; after its last step the last torque is held for at most ``hold`` steps.
+
+    The solver's transcription is the simulator's own integration, so the torques alone
+    reproduce the solution to rounding error (``kp = kd = 0``: open loop). But a body rising
+    on its feet is unstable, and rounding errors grow about tenfold every 0.2 s, so each step
+    adds a PD feedback (N m/rad, N m s/rad) towards the solution's state at that step; it stays
+    as small as the errors it corrects."""
+    from squatsim.batch import SquatBatch, StartConfig
+
+    task = task or TaskConfig(omega=solution.omega)
+    batch = SquatBatch(1, task, StartConfig(noise_scale=0.0), body, **config.env_kwargs())
+    x0 = start_state(body) if start is None else np.asarray(start, dtype=float)
+    batch.sim.set_state(0, x0[:3], x0[3:])
+    batch.sim.forward()
+    coms, torques, total = [batch.sim.com[0].copy()], [np.zeros(3)], 0.0
+    limits = np.array(body.torque_limits)
+    code, k = 0, 0
+    while code == 0 and k < solution.steps + hold:
+        j = min(k, solution.steps)
+        error = (kp * (solution.q[j] - batch.sim.qpos[0])
+                 + kd * (solution.qd[j] - batch.sim.qvel[0]))
+        action = np.clip(solution.action[min(k, solution.steps - 1)] + error / limits, -1, 1)
+        reward, codes, info = batch.step(action[None])
+        code, k = int(codes[0]), k + 1
+        total += float(reward[0])
+        coms.append(info["com"][0].copy())
+        torques.append(info["torque"][0].copy())
+    return Replay(np.arange(k + 1) * CONTROL_DT, np.array(coms), np.array(torques), total,
+                  code == SUCCESS, TERMINATION_REASONS[code])

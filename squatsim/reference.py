@@ -1,0 +1,147 @@
+"""Template datasets from the reference optimal-control solver (:mod:`squatsim.optimal`).
+
+The comtraj template format of Algorithm 4, with one optimal rise per (omega, trial) unit in
+place of PPO's top-10 episodes: trial 1 starts from the env's noise-free squat, the other trials
+from start poses perturbed by uniform noise on the joint angles (the spread IRL-DANN needs).
+Every solution is replayed in the simulator, and the replay is what the unit stores. Units are
+written as they finish, so a re-run resumes; the manifest records how the spread was made.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from comtraj import Episode, unit_exists, write_manifest, write_unit
+from squatsim.body import REFERENCE_BODY, BodyModel
+from squatsim.optimal import OptimalConfig, OptimalSolver, replay, start_state
+from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
+
+GRID = tuple(round(0.1 * i, 1) for i in range(11))
+
+
+def perturbed_starts(body: BodyModel, trials: int, noise: float, seed: int) -> np.ndarray:
+    """``trials`` start states (6,): the noise-free squat first, then angles perturbed by
+    uniform noise of ``noise`` rad (velocities at rest), from ``numpy.random.SeedSequence``."""
+    base = start_state(body)
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    starts = [base]
+    for _ in range(trials - 1):
+        x = base.copy()
+        x[:3] += rng.uniform(-noise, noise, 3)
+        starts.append(x)
+    return np.array(starts)
+
+
+def write_optimal_templates(
+    out: str | Path,
+    omegas: tuple[float, ...] = GRID,
+    *,
+    body: BodyModel = REFERENCE_BODY,
+    trials: int = 3,
+    start_noise: float = 0.03,
+    seed: int = 0,
+    task: dict | None = None,
+    config: OptimalConfig | None = None,
+    log=print,
+) -> Path:
+    """Solve every (omega, trial) and write the dataset to ``out`` (resumes finished units)."""
+    task = dict(WELL_POSED_TASK if task is None else task)
+    config = config or OptimalConfig(**WELL_POSED_PHYSICS)
+    if trials < 1:
+        raise ValueError(f"trials must be >= 1, got {trials}")
+    if not all(0.0 <= w <= 1.0 for w in omegas):
+        raise ValueError(f"omegas must lie in [0, 1], got {list(omegas)}")
+    out = Path(out)
+    starts = perturbed_starts(body, trials, start_noise, seed)
+    env_kwargs = {**task, **config.env_kwargs(), "body_height": body.height,
+                  "body_mass": body.mass, "body_sex": body.sex}
+    write_manifest(out, {
+        "solver_kind": "optimal", "omegas": list(omegas), "trials": trials, "seed": seed,
+        "spread": {"how": "start pose perturbed", "trial_1": "the env's noise-free squat",
+                   "others": f"joint angles + uniform noise of +-{start_noise} rad, at rest",
+                   "seed": seed},
+        "body": {"height": body.height, "mass": body.mass, "sex": body.sex},
+        "task": task, "optimal": asdict(config),
+        "solver": {"kind": "optimal", "env_kwargs": env_kwargs},
+    })
+    solver = OptimalSolver(body, TaskConfig(**task), config)
+    for trial, x0 in enumerate(starts, start=1):
+        for omega in omegas:
+            if unit_exists(out, omega, trial):
+                continue
+            t0 = time.perf_counter()
+            sol = solver.solve(float(omega), start=x0)
+            rep = replay(sol, body, TaskConfig(omega=float(omega), **task), start=x0,
+                         config=config)
+            episode = Episode(time=rep.time, com_x=rep.com[:, 0], com_y=rep.com[:, 1],
+                              torque=rep.torque, episode_return=rep.episode_return,
+                              success=rep.success, seed=trial,
+                              termination_reason=rep.termination_reason)
+            write_unit(out, float(omega), trial, [episode], top_k=1, seed=seed, metadata={
+                "start": x0.tolist(), "steps": sol.steps, "converged": sol.converged,
+                "status": sol.status, "predicted_return": sol.predicted_return,
+                "solve_seconds": round(time.perf_counter() - t0, 3)})
+            log(f"omega {omega:.2f} trial {trial}: {rep.termination_reason}, return "
+                f"{rep.episode_return:.2f} (solver {sol.predicted_return:.2f}), "
+                f"{sol.duration:.2f} s rise, {time.perf_counter() - t0:.1f} s")
+    return out
+
+
+def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
+                   time_limits: tuple[float, ...] = (8.0, 12.0),
+                   body: BodyModel = REFERENCE_BODY, task: dict | None = None,
+                   config: OptimalConfig | None = None, log=print) -> dict:
+    """What omega does to the optimum, and whether the time limit matters (issue 11, section 2).
+
+    Solves the grid from the noise-free start under each time limit, replays every solution in
+    the simulator, and returns per (limit, omega) the steps, returns, normalised area and total
+    torque (N m s, the sum over joints of the time integral of |torque|), the Spearman
+    correlations with omega under the first limit, and the largest relative difference in rise
+    duration and mean absolute difference of the normalised path between the limits.
+    """
+    from scipy.stats import spearmanr
+
+    from comtraj import resample_x_of_y
+    from comtraj.metrics import area
+
+    task = dict(WELL_POSED_TASK if task is None else task)
+    config = config or OptimalConfig(**WELL_POSED_PHYSICS)
+    rows: dict[float, list[dict]] = {}
+    for limit in time_limits:
+        solver = OptimalSolver(body, TaskConfig(**task, time_limit=limit), config)
+        rows[limit] = []
+        for omega in omegas:
+            t0 = time.perf_counter()
+            sol = solver.solve(float(omega))
+            rep = replay(sol, body, TaskConfig(omega=float(omega), time_limit=limit, **task),
+                         config=config)
+            path = resample_x_of_y((rep.com[:, 0], rep.com[:, 1]))
+            row = {"omega": float(omega), "time_limit": limit, "steps": sol.steps,
+                   "duration": sol.duration, "solver_return": sol.predicted_return,
+                   "env_return": rep.episode_return, "outcome": rep.termination_reason,
+                   "area": float(area(path)),
+                   "total_torque": float(np.abs(rep.torque).sum() * (rep.time[1] - rep.time[0])),
+                   "peak_lean": float(rep.com[:, 0].max()), "path": path.tolist(),
+                   "seconds": round(time.perf_counter() - t0, 2)}
+            rows[limit].append(row)
+            log(f"limit {limit:g} s, omega {omega:.1f}: {row['outcome']}, {row['duration']:.2f} s, "
+                f"return {row['env_return']:.2f} (solver {row['solver_return']:.2f}), area "
+                f"{row['area']:.3f}, torque {row['total_torque']:.0f} N m s, {row['seconds']} s")
+    first, *others = time_limits
+    base = rows[first]
+    w = [r["omega"] for r in base]
+    summary = {key: float(spearmanr(w, [r[key] for r in base])[0])
+               for key in ("area", "total_torque", "duration", "peak_lean")}
+    for limit in others:
+        summary[f"duration_rel_diff_{limit:g}"] = max(
+            abs(a["duration"] - b["duration"]) / a["duration"] for a, b in zip(base, rows[limit]))
+        summary[f"path_mad_{limit:g}"] = max(
+            float(np.mean(np.abs(np.subtract(a["path"], b["path"]))))
+            for a, b in zip(base, rows[limit]))
+    summary["all_stood_up"] = all(r["outcome"] == "success" for rs in rows.values() for r in rs)
+    return {"rows": {f"{k:g}": v for k, v in rows.items()}, "summary": summary,
+            "task": task, "optimal": asdict(config)}

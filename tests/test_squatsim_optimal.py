@@ -1,0 +1,88 @@
+"""The reference optimal-control solver: its solution is the env's own, and it is optimal for
+its own objective among its neighbours."""
+
+import numpy as np
+import pytest
+
+from squatsim.optimal import OptimalConfig, OptimalSolver, _problem, replay, start_state
+from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
+
+TASK = TaskConfig(**WELL_POSED_TASK)
+CONFIG = OptimalConfig(**WELL_POSED_PHYSICS)
+
+
+@pytest.fixture(scope="module")
+def solution():
+    return OptimalSolver(task=TASK, config=CONFIG).solve(0.5)
+
+
+@pytest.mark.slow
+def test_the_replay_in_the_simulator_earns_the_solvers_return(solution):
+    assert solution.converged
+    rep = replay(solution, task=TaskConfig(omega=0.5, **WELL_POSED_TASK), config=CONFIG)
+    assert rep.success and rep.termination_reason == "success"
+    assert rep.episode_return == pytest.approx(solution.predicted_return, abs=0.05)
+    assert len(rep.time) - 1 == solution.steps  # it stands up on the solution's last step
+
+
+@pytest.mark.slow
+def test_open_loop_torques_reproduce_the_solution_until_instability_grows(solution):
+    """The transcription is the simulator's integration: open loop, the first second of the
+    rise matches the solution to rounding error amplified by the body's instability."""
+    rep = replay(solution, task=TaskConfig(omega=0.5, **WELL_POSED_TASK), config=CONFIG,
+                 kp=0.0, kd=0.0)
+    from squatsim import dynamics
+    from squatsim.body import REFERENCE_BODY
+
+    terms = dynamics.chain_terms(REFERENCE_BODY, solution.q.T, solution.qd.T, 30.0,
+                                 backward_only=True)
+    com = np.array(terms.com).T
+    np.testing.assert_allclose(rep.com[:40], com[:40], atol=1e-6)
+
+
+@pytest.mark.slow
+def test_neighbouring_step_counts_and_a_cold_start_do_not_beat_the_solution(solution):
+    x0 = start_state()
+    params = np.concatenate([[0.5], x0])
+    for k in (solution.steps - 1, solution.steps + 1):
+        nlp = _problem(solution_body(), TaskConfig(**WELL_POSED_TASK, omega=0.5), CONFIG, k)
+        other = nlp.run(nlp.resample(solution, x0), params, 0.5)
+        assert not (other.converged and other.predicted_return > solution.predicted_return
+                    + 1e-6)
+    nlp = _problem(solution_body(), TaskConfig(**WELL_POSED_TASK, omega=0.5), CONFIG,
+                   solution.steps)
+    cold = nlp.run(nlp.initial_guess(x0), params, 0.5)
+    assert cold.predicted_return <= solution.predicted_return + 1e-3
+
+
+def solution_body():
+    from squatsim.body import REFERENCE_BODY
+
+    return REFERENCE_BODY
+
+
+@pytest.mark.slow
+def test_the_solution_respects_the_foot_and_the_joint_ranges(solution):
+    from squatsim import dynamics
+    from squatsim.body import REFERENCE_BODY as body
+
+    tau = solution.action * np.array(body.torque_limits)
+    q, qd = solution.q[:-1], solution.qd[:-1]
+    qdd = dynamics.accelerations(body, q, qd, tau, 30.0, backward_only=True)
+    terms = dynamics.chain_terms(body, q.T, qd.T, 30.0, backward_only=True)
+    fz = dynamics.vertical_reaction(terms, body, qdd.T)
+    cop = -tau[:, 0] / fz
+    assert np.all(fz > 0)
+    assert np.all(cop >= body.heel_x - 1e-6) and np.all(cop <= body.toe_x + 1e-6)
+    ranges = np.array(body.joint_ranges)
+    assert np.all(solution.q >= ranges[:, 0]) and np.all(solution.q <= ranges[:, 1])
+
+
+def test_bad_omega_and_start_are_refused():
+    solver = OptimalSolver(task=TASK, config=CONFIG)
+    with pytest.raises(ValueError, match="omega"):
+        solver.solve(1.5)
+    with pytest.raises(ValueError, match="start"):
+        solver.solve(0.5, start=np.zeros(4))
+    with pytest.raises(ValueError, match="support"):
+        OptimalConfig(support="glue")

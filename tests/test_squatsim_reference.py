@@ -1,0 +1,54 @@
+"""Template datasets from the reference solver load through comtraj, resume, and say how their
+spread was made."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comtraj import load_dataset
+from squatsim.body import REFERENCE_BODY
+from squatsim.reference import perturbed_starts, write_optimal_templates
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_perturbed_starts_keep_the_first_one_noise_free_and_are_seeded():
+    a = perturbed_starts(REFERENCE_BODY, 4, 0.03, seed=1)
+    b = perturbed_starts(REFERENCE_BODY, 4, 0.03, seed=1)
+    np.testing.assert_array_equal(a, b)
+    assert np.all(a[1:, 3:] == 0) and np.all(np.abs(a[1:, :3] - a[0, :3]) <= 0.03)
+    assert not np.array_equal(a, perturbed_starts(REFERENCE_BODY, 4, 0.03, seed=2))
+
+
+@pytest.mark.slow
+def test_optimal_templates_load_and_resume(tmp_path):
+    out = tmp_path / "optimal"
+    lines: list[str] = []
+    write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
+    ds = load_dataset(out)
+    assert len(ds.units) == 4 and len(ds.usable_units) == 4
+    X, omega, trial = ds.trial_trajectories()
+    assert X.shape == (4, ds.n_points) and sorted(set(trial)) == [1, 2]
+    assert ds.manifest["config"]["spread"]["how"] == "start pose perturbed"
+    assert all(u.success_rate == 1.0 for u in ds.units)
+    lines.clear()
+    write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
+    assert lines == []  # every unit was on disk: nothing solved again
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--omegas", "0,2"], "--omegas"),
+    (["--trials", "0"], "--trials"),
+    (["--start-noise", "1"], "--start-noise"),
+])
+def test_optimal_templates_option_errors(tmp_path, args, message):
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "optimal_templates.py"),
+                           "--out", str(tmp_path / "x"), *args],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    last = proc.stderr.strip().splitlines()[-1]  # argparse: usage, then the one-line error
+    assert last.startswith("optimal_templates.py: error:") and message in last
+    assert not (tmp_path / "x").exists()
