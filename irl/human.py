@@ -171,7 +171,11 @@ def evaluate_subjects(
     if "dann" in predictors:
         npe = _npe(bank, npe_path, cfg, seed, out, res, log)
         posteriors["dann"] = npe.posterior
-    mis = MisspecificationTest(MisspecConfig(alpha=alpha)).fit(bank)
+    try:
+        mis = MisspecificationTest(MisspecConfig(alpha=alpha)).fit(bank)
+    except ValueError as exc:
+        raise FatalError(f"{bank_path or templates_dir}: {exc}; pass --bank FILE with more "
+                         f"simulations") from None
     if mis.min_p >= alpha:
         log(f"warning: {len(bank)} simulations cannot give p < {alpha:g}; nothing can be flagged")
 

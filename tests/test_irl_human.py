@@ -217,3 +217,15 @@ def test_bank_option_and_bad_bank(setup, tmp_path, capsys):
                               str(subjects[0])])
     err = capsys.readouterr().err
     assert rc == 2 and "nope.npz: simulation bank not found" in err
+
+
+def test_too_few_simulations_for_the_misspecification_test_is_one_line(setup, tmp_path,
+                                                                          capsys):
+    _, _, subjects, _ = setup
+    tiny = make_synthetic_dataset(tmp_path / "tiny", omegas=(0.0, 1.0), n_trials=2,
+                                  n_episodes=1, top_k=1, seed=1)
+    code = evaluate_human_main(["--templates", str(tiny), "--methods", "tm", "--out",
+                                str(tmp_path / "o"), str(subjects[0])])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[-1].startswith(f"error: {tiny}: the misspecification test needs more than")
