@@ -25,7 +25,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from squatsim.batch import DEFAULT_START_HIP, DEFAULT_START_KNEE
+from squatsim.batch import DEFAULT_START_HIP, DEFAULT_START_KNEE, SquatBatch, StartConfig
 from squatsim.body import REFERENCE_BODY, BodyModel
 from squatsim.dynamics import (
     GRAVITY,
@@ -219,7 +219,6 @@ class _Shooting:
         # control step [u (3), safety shortfall after the step (1)]
         width, n_sub = 9, steps * FRAME_SKIP
         w = ca.MX.sym("w", width * n_sub + 6 + 4 * steps)
-        h = TIMESTEP
         p = ca.MX.sym("p", 7)  # omega, x0 (6)
         omega = p[0]
         blocks = ca.reshape(w[: width * n_sub], width, n_sub)
@@ -246,8 +245,8 @@ class _Shooting:
         constrain(Q[:, 0] - p[1:4], 0.0, 0.0)
         constrain(QD[:, 0] - p[4:7], 0.0, 0.0)
         constrain(sub_out[0], 0.0, 0.0)
-        constrain(QD[:, 1:] - QD[:, :-1] - h * QDD, 0.0, 0.0)
-        constrain(Q[:, 1:] - Q[:, :-1] - h * QD[:, 1:], 0.0, 0.0)
+        constrain(QD[:, 1:] - QD[:, :-1] - TIMESTEP * QDD, 0.0, 0.0)
+        constrain(Q[:, 1:] - Q[:, :-1] - TIMESTEP * QD[:, 1:], 0.0, 0.0)
         if config.support == "foot":
             constrain(sub_out[1], 0.0, np.inf)
         constrain(head - task.head_fail_fraction * body.height - 0.01, 0.0, np.inf)
@@ -367,8 +366,6 @@ def replay(solution: OptimalSolution, body: BodyModel = REFERENCE_BODY,
     on its feet is unstable, and rounding errors grow about tenfold every 0.2 s, so each step
     adds a PD feedback (N m/rad, N m s/rad) towards the solution's state at that step; it stays
     as small as the errors it corrects."""
-    from squatsim.batch import SquatBatch, StartConfig
-
     task = task or TaskConfig(omega=solution.omega)
     batch = SquatBatch(1, task, StartConfig(noise_scale=0.0), body, **config.env_kwargs())
     x0 = start_state(body) if start is None else np.asarray(start, dtype=float)

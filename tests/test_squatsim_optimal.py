@@ -4,6 +4,8 @@ its own objective among its neighbours."""
 import numpy as np
 import pytest
 
+from squatsim import dynamics
+from squatsim.body import REFERENCE_BODY
 from squatsim.optimal import OptimalConfig, OptimalSolver, _problem, replay, start_state
 from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
@@ -31,9 +33,6 @@ def test_open_loop_torques_reproduce_the_solution_until_instability_grows(soluti
     rise matches the solution to rounding error amplified by the body's instability."""
     rep = replay(solution, task=TaskConfig(omega=0.5, **WELL_POSED_TASK), config=CONFIG,
                  kp=0.0, kd=0.0)
-    from squatsim import dynamics
-    from squatsim.body import REFERENCE_BODY
-
     terms = dynamics.chain_terms(REFERENCE_BODY, solution.q.T, solution.qd.T, 30.0,
                                  backward_only=True)
     com = np.array(terms.com).T
@@ -45,27 +44,19 @@ def test_neighbouring_step_counts_and_a_cold_start_do_not_beat_the_solution(solu
     x0 = start_state()
     params = np.concatenate([[0.5], x0])
     for k in (solution.steps - 1, solution.steps + 1):
-        nlp = _problem(solution_body(), TaskConfig(**WELL_POSED_TASK, omega=0.5), CONFIG, k)
+        nlp = _problem(REFERENCE_BODY, TaskConfig(**WELL_POSED_TASK, omega=0.5), CONFIG, k)
         other = nlp.run(nlp.resample(solution, x0), params, 0.5)
         assert not (other.converged and other.predicted_return > solution.predicted_return
                     + 1e-6)
-    nlp = _problem(solution_body(), TaskConfig(**WELL_POSED_TASK, omega=0.5), CONFIG,
+    nlp = _problem(REFERENCE_BODY, TaskConfig(**WELL_POSED_TASK, omega=0.5), CONFIG,
                    solution.steps)
     cold = nlp.run(nlp.initial_guess(x0), params, 0.5)
     assert cold.predicted_return <= solution.predicted_return + 1e-3
 
 
-def solution_body():
-    from squatsim.body import REFERENCE_BODY
-
-    return REFERENCE_BODY
-
-
 @pytest.mark.slow
 def test_the_solution_respects_the_foot_and_the_joint_ranges(solution):
-    from squatsim import dynamics
-    from squatsim.body import REFERENCE_BODY as body
-
+    body = REFERENCE_BODY
     tau = solution.action * np.array(body.torque_limits)
     q, qd = solution.q[:-1], solution.qd[:-1]
     qdd = dynamics.accelerations(body, q, qd, tau, 30.0, backward_only=True)
