@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from pong.agents import AGENTS, PPOSettings
 from pong.game import PongParams
-from pong.staging import THESIS_STAGE_FRAMES, StageSchedule
+from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, StageSchedule
 from pong.training import RunConfig, train_run
 
 BACKENDS = ("local", "ray")
@@ -74,6 +74,43 @@ def experiment_config(preset_name: str, seed: int = 0) -> dict[str, Any]:
     }
 
 
+def customise_config(
+    config: dict[str, Any],
+    agents: list[str] | None = None,
+    repetitions: int | None = None,
+    stage_episode_fractions: list[float] | None = None,
+) -> dict[str, Any]:
+    """A preset's configuration with fewer agents or repetitions, or with the stages switching at
+    fractions of the episode budget instead of at frame counts (docs/deviations.md P17).
+
+    The stage option adds ``stage_episode_fractions`` and ``stage_episodes`` (the episode counts
+    they give) and drops ``stage_frames``; config.json records it, so a resumed run must pass it
+    again. Without options the configuration is unchanged.
+    """
+    config = dict(config)
+    if agents is not None:
+        unknown = [a for a in agents if a not in AGENTS]
+        if not agents or unknown:
+            names = ", ".join(unknown) or "(none)"
+            raise ExperimentError(f"unknown agent(s) {names}; choose from {', '.join(AGENTS)}")
+        config["agents"] = [a for a in AGENTS if a in agents]
+    if repetitions is not None:
+        if not isinstance(repetitions, int) or repetitions < 1:
+            raise ExperimentError(f"--repetitions must be a positive integer, got {repetitions!r}")
+        config["repetitions"] = repetitions
+    if stage_episode_fractions is not None:
+        f = [float(x) for x in stage_episode_fractions]
+        if len(f) != N_STAGES - 1 or not 0 < f[0] < f[1] < f[2] < 1:
+            raise ExperimentError(
+                f"--stage-episode-fractions needs {N_STAGES - 1} increasing fractions in (0, 1), "
+                f"got {stage_episode_fractions!r}"
+            )
+        config.pop("stage_frames", None)
+        config["stage_episode_fractions"] = f
+        config["stage_episodes"] = [max(1, round(x * config["episodes"])) for x in f]
+    return config
+
+
 def run_configs(config: dict[str, Any]) -> list[RunConfig]:
     """One RunConfig per (agent, repetition), repetition by repetition (so an interrupted
     experiment holds whole repetitions of all agents); seeds differ by repetition, not by agent,
@@ -86,7 +123,10 @@ def run_configs(config: dict[str, Any]) -> list[RunConfig]:
         episodes=config["episodes"],
         test_every=config["test_every"],
         test_episodes=config["test_episodes"],
-        stage_frames=tuple(config["stage_frames"]),
+        stage_frames=tuple(config.get("stage_frames", THESIS_STAGE_FRAMES)),
+        stage_episodes=(
+            tuple(config["stage_episodes"]) if config.get("stage_episodes") else None
+        ),
         ppo=PPOSettings(**config["ppo"]),
         env_kwargs={},
     )

@@ -3,8 +3,13 @@
 Stages reveal state entries by content (state order of section 4.3:
 [opponent_y, ball_x, ball_y, sin, cos, paddle_y]); hidden entries read 0.5. The stage is a
 function of a :class:`FrameCounter` that belongs to the training run, not to an env: the
-training wrapper advances it by the number of envs per step, and a test env can share it
-without advancing it.
+training wrapper advances it by the number of envs per step (and by the episodes that finished
+in that step), and a test env can share it without advancing it.
+
+By default the stages switch at global frame counts (Table 2's frame intervals, the thesis's
+own rule). ``StageSchedule(..., unit="episodes")`` switches at counts of finished training
+episodes instead (Table 2's "episodic training %" column; an option, see docs/deviations.md
+P17).
 """
 
 from __future__ import annotations
@@ -18,6 +23,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 HIDDEN_VALUE = 0.5
 THESIS_STAGE_FRAMES = (350_000, 700_000, 1_500_000)
+# Table 2's "approx. episodic training %" at the three switches (of 15,000 episodes)
+THESIS_STAGE_EPISODE_FRACTIONS = (0.123, 0.188, 0.227)
+STAGE_UNITS = ("frames", "episodes")
 
 # Table 1, by content: 1 ball_y + paddle_y; 2 adds ball_x; 3 adds sin, cos; 4 adds opponent_y.
 STAGE_MASKS = np.array(
@@ -41,30 +49,40 @@ def apply_stage(obs: np.ndarray, stage: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class StageSchedule:
-    """Global frame counts at which stages 2, 3 and 4 begin (Table 2)."""
+    """Counts at which stages 2, 3 and 4 begin: global training frames (Table 2, the default)
+    or, with ``unit="episodes"``, finished training episodes over all games."""
 
     boundaries: tuple[int, ...] = THESIS_STAGE_FRAMES
+    unit: str = "frames"
 
     def __post_init__(self) -> None:
         b = tuple(int(x) for x in self.boundaries)
         if len(b) != N_STAGES - 1 or any(x <= 0 for x in b) or list(b) != sorted(b):
-            raise ValueError(f"need {N_STAGES - 1} increasing positive frame counts, got {b}")
+            raise ValueError(f"need {N_STAGES - 1} increasing positive counts, got {b}")
+        if self.unit not in STAGE_UNITS:
+            raise ValueError(f"unit must be one of {STAGE_UNITS}, got {self.unit!r}")
         object.__setattr__(self, "boundaries", b)
 
-    def stage_at(self, frames: int) -> int:
-        """Stage in effect once `frames` frames have been trained."""
-        return 1 + sum(frames >= b for b in self.boundaries)
+    def stage_at(self, count: int) -> int:
+        """Stage in effect once `count` frames (or episodes, by unit) have been trained."""
+        return 1 + sum(count >= b for b in self.boundaries)
+
+    def stage_of(self, counter: FrameCounter) -> int:
+        """Stage in effect for a training run's counter."""
+        return self.stage_at(counter.episodes if self.unit == "episodes" else counter.frames)
 
     def scaled(self, factor: float) -> StageSchedule:
         """The same schedule with every boundary multiplied by factor (for short runs)."""
-        return StageSchedule(tuple(max(1, round(b * factor)) for b in self.boundaries))
+        return StageSchedule(tuple(max(1, round(b * factor)) for b in self.boundaries), self.unit)
 
 
 class FrameCounter:
-    """Frames trained so far in one training run (shared by its training and test envs)."""
+    """Frames trained and training episodes finished so far in one training run (shared by its
+    training and test envs)."""
 
-    def __init__(self, frames: int = 0):
+    def __init__(self, frames: int = 0, episodes: int = 0):
         self.frames = int(frames)
+        self.episodes = int(episodes)
 
 
 class StagedPerception(gym.ObservationWrapper):
@@ -84,12 +102,14 @@ class StagedPerception(gym.ObservationWrapper):
 
     @property
     def stage(self) -> int:
-        return self.schedule.stage_at(self.counter.frames)
+        return self.schedule.stage_of(self.counter)
 
     def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
         if self.advance:
             self.counter.frames += 1
-        return super().step(action)
+            self.counter.episodes += int(terminated or truncated)
+        return self.observation(obs), reward, terminated, truncated, info
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
         return apply_stage(observation, self.stage)
@@ -98,7 +118,8 @@ class StagedPerception(gym.ObservationWrapper):
 class VecStagedPerception(VecEnvWrapper):
     """SB3 VecEnv wrapper showing the current stage; advances its counter by num_envs per step.
 
-    Terminal observations are masked with the stage in effect at that step.
+    Terminal observations are masked with the stage in effect at that step (after counting
+    that step's frames and finished episodes).
     """
 
     def __init__(
@@ -115,7 +136,7 @@ class VecStagedPerception(VecEnvWrapper):
 
     @property
     def stage(self) -> int:
-        return self.schedule.stage_at(self.counter.frames)
+        return self.schedule.stage_of(self.counter)
 
     def reset(self) -> np.ndarray:
         return apply_stage(self.venv.reset(), self.stage)
@@ -124,6 +145,7 @@ class VecStagedPerception(VecEnvWrapper):
         obs, reward, done, infos = self.venv.step_wait()
         if self.advance:
             self.counter.frames += self.num_envs
+            self.counter.episodes += int(np.count_nonzero(done))
         stage = self.stage
         for i in np.flatnonzero(done):
             infos[i]["terminal_observation"] = apply_stage(infos[i]["terminal_observation"], stage)

@@ -32,6 +32,9 @@ class RunConfig:
     test_episodes: int = 50
     deterministic_test: bool = False
     stage_frames: tuple[int, ...] = THESIS_STAGE_FRAMES
+    # if set, the stages switch at these counts of finished training episodes instead of at
+    # stage_frames (docs/deviations.md P17)
+    stage_episodes: tuple[int, ...] | None = None
     noise_variance: float = THESIS_NOISE_VARIANCE
     noise_clip: bool = False
     ppo: PPOSettings = field(default_factory=PPOSettings)
@@ -45,7 +48,15 @@ class RunConfig:
         d = dict(d)
         d["ppo"] = PPOSettings(**d.get("ppo", {}))
         d["stage_frames"] = tuple(d.get("stage_frames", THESIS_STAGE_FRAMES))
+        if d.get("stage_episodes") is not None:
+            d["stage_episodes"] = tuple(d["stage_episodes"])
         return RunConfig(**d)
+
+    def schedule(self) -> StageSchedule:
+        """The stage schedule: by episodes if stage_episodes is set, else by frames."""
+        if self.stage_episodes is not None:
+            return StageSchedule(tuple(self.stage_episodes), unit="episodes")
+        return StageSchedule(self.stage_frames)
 
 
 def policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarray:
@@ -88,7 +99,7 @@ class EpisodeBudgetCallback(BaseCallback):
     def __init__(self, cfg: RunConfig, test_venv: VecEnv, counter: FrameCounter, staged: bool):
         super().__init__()
         self.cfg, self.test_venv, self.counter, self.staged = cfg, test_venv, counter, staged
-        self.schedule = StageSchedule(cfg.stage_frames)
+        self.schedule = cfg.schedule()
         self.episode_lengths: list[int] = []
         self.episode_returns: list[float] = []
         self.episode_wins: list[bool] = []
@@ -115,7 +126,7 @@ class EpisodeBudgetCallback(BaseCallback):
 
     def _test(self) -> None:
         result = run_test(self.model, self.test_venv, self.cfg.deterministic_test)
-        stage = self.schedule.stage_at(self.counter.frames) if self.staged else N_STAGES
+        stage = self.schedule.stage_of(self.counter) if self.staged else N_STAGES
         result.update(
             episodes=len(self.episode_lengths), frames=int(self.num_timesteps), stage=stage
         )
@@ -128,7 +139,7 @@ def train_run(cfg: RunConfig) -> dict[str, Any]:
     configure_torch(1)
     start = time.perf_counter()
     spec = AGENTS[cfg.agent]
-    schedule = StageSchedule(cfg.stage_frames)
+    schedule = cfg.schedule()
     counter = FrameCounter()
     perception = dict(
         noise_variance=cfg.noise_variance,

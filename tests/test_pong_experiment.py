@@ -1,4 +1,5 @@
-"""The EPD experiment: smoke preset end to end, resume, outputs, CLI errors, Ray backend."""
+"""The EPD experiment: smoke preset end to end, resume, outputs, CLI errors, Ray backend;
+rebuilding results from run records; stages switched by episodes; comparisons."""
 
 import importlib.util
 import json
@@ -9,7 +10,15 @@ from pathlib import Path
 
 import pytest
 
-from pong.experiment import RUNS_DIR, ExperimentError, load_runs, run_experiment
+from pong.analysis import first_reaching, stage_switches
+from pong.experiment import (
+    RUNS_DIR,
+    ExperimentError,
+    customise_config,
+    experiment_config,
+    load_runs,
+    run_experiment,
+)
 from pong.staging import StageSchedule
 
 REPO = Path(__file__).resolve().parents[1]
@@ -26,8 +35,11 @@ RESULT_FILES = [
     "table3_frames_per_episode.md",
     "welch_tests.csv",
     "welch_tests.md",
+    "milestone_test_reward_25.md",
+    "table2_stage_switches.md",
     "summary.md",
 ]
+THESIS_OUT = REPO / "results" / "epd-thesis"
 
 
 def tiny(config):
@@ -57,7 +69,7 @@ def test_smoke_writes_runs_config_log_and_results(smoke_out):
         assert (out / "results" / name).stat().st_size > 0, name
     assert "finished AC_rep00" in (out / "run.log").read_text()
     welch = (out / "results" / "welch_tests.csv").read_text().splitlines()
-    assert len(welch) == 5 and "n/a" not in welch[1]
+    assert len(welch) == 7 and "n/a" not in welch[1]  # 2 pairs x 3 metrics
 
 
 def test_staged_agents_switch_stage_by_global_frames(smoke_out):
@@ -164,3 +176,103 @@ def test_ray_backend_runs_the_smoke_units(tmp_path):
         ray.shutdown()
     assert summary["ran"] == 4 and len(load_runs(tmp_path / "ray")) == 4
     assert os.path.exists(tmp_path / "ray" / "run.log")
+
+
+def test_analyse_only_rebuilds_the_results_without_training(smoke_out, tmp_path, capsys):
+    out, _ = smoke_out
+    records = {p: p.stat().st_mtime_ns for p in (out / RUNS_DIR).iterdir()}
+    rc = load_script("run_epd").main(
+        ["--out", str(out), "--analyse-only", "--results-dir", str(tmp_path / "again")]
+    )
+    assert rc == 0 and "rebuilt" in capsys.readouterr().out
+    made = sorted(p.name for p in (tmp_path / "again").iterdir())
+    assert made == sorted(p.name for p in (out / "results").iterdir())
+    for name in made:  # byte for byte, PNGs included
+        assert (tmp_path / "again" / name).read_bytes() == (out / "results" / name).read_bytes()
+    assert {p: p.stat().st_mtime_ns for p in (out / RUNS_DIR).iterdir()} == records
+    assert load_script("run_epd").main(["--out", str(tmp_path / "none"), "--analyse-only"]) == 2
+    assert "no experiment" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not (THESIS_OUT / "config.json").exists(), reason="no committed records")
+def test_committed_thesis_tables_rebuild_from_the_committed_records(tmp_path):
+    """The tables of results/epd-thesis/results/ are what its run records give."""
+    from pong.analysis import analyse_experiment
+
+    analyse_experiment(THESIS_OUT, folder=tmp_path)
+    committed = sorted(p.name for p in (THESIS_OUT / "results").iterdir())
+    assert committed == sorted(p.name for p in tmp_path.iterdir())
+    for name in committed:
+        if name.endswith((".csv", ".md")):
+            assert (tmp_path / name).read_text() == (THESIS_OUT / "results" / name).read_text()
+    table3 = (tmp_path / "table3_frames_per_episode.csv").read_text().splitlines()
+    assert [row.split(",")[0] for row in table3[1:]] == ["AC", "PDAC", "NAC", "NPDAC"]
+    assert "40 runs" in (tmp_path / "summary.md").read_text()
+
+
+def test_customise_config_validates_and_keeps_the_preset_without_options():
+    config = experiment_config("thesis")
+    assert customise_config(config) == config  # old config.json files stay valid for resuming
+    fractions = [0.123, 0.188, 0.227]
+    custom = customise_config(
+        config, agents=["NPDAC", "PDAC"], repetitions=4, stage_episode_fractions=fractions
+    )
+    assert custom["agents"] == ["PDAC", "NPDAC"] and custom["repetitions"] == 4
+    assert custom["stage_episodes"] == [1845, 2820, 3405] and "stage_frames" not in custom
+    for kwargs in (
+        {"agents": ["XAC"]},
+        {"repetitions": 0},
+        {"stage_episode_fractions": [0.3, 0.2, 0.5]},
+        {"stage_episode_fractions": [0.1, 0.2]},
+    ):
+        with pytest.raises(ExperimentError):
+            customise_config(config, **kwargs)
+
+
+def test_stages_switch_by_episodes_when_configured(tmp_path):
+    def hook(config):
+        config = customise_config(
+            config, agents=["PDAC"], repetitions=1, stage_episode_fractions=[0.2, 0.45, 0.7]
+        )
+        return {**config, "episodes": 200, "stage_episodes": [40, 90, 140]}
+
+    out = tmp_path / "episodes"
+    run_experiment("smoke", out, workers=1, progress=False, config_hook=hook, analyse=False)
+    (run,) = load_runs(out)
+    assert run["config"]["stage_episodes"] == [40, 90, 140]
+    assert [(t["episodes"], t["stage"]) for t in run["tests"]] == [(100, 3), (200, 4)]
+    switches = stage_switches(run)
+    assert [s["episodes"] for s in switches] == [40, 90, 140]
+    assert [s["fraction"] for s in switches] == [0.2, 0.45, 0.7]
+    frames = [s["frames"] for s in switches]
+    assert 0 < frames[0] < frames[1] < frames[2] < run["frames"]
+
+
+def test_switch_timing_and_milestone_from_records():
+    tests = [
+        {"episodes": 100, "frames": 1000, "reward_sum": 10.0},
+        {"episodes": 200, "frames": 3000, "reward_sum": 25.0},
+        {"episodes": 300, "frames": 6000, "reward_sum": 30.0},
+    ]
+    run = {
+        "agent": "PDAC",
+        "tests": tests,
+        "config": {"episodes": 300, "stage_frames": [500, 2000, 4500], "stage_episodes": None},
+    }
+    assert [s["episodes"] for s in stage_switches(run)] == [50, 150, 250]
+    assert first_reaching(run) == {"frames": 3000.0, "episodes": 200.0}
+    assert first_reaching(run, threshold=31) is None
+    assert stage_switches({**run, "agent": "AC"}) == []
+
+
+def test_compare_script_writes_matched_tables(smoke_out, tmp_path, capsys):
+    out, _ = smoke_out
+    rc = load_script("compare_epd").main(
+        ["--out", str(tmp_path), f"A={out}:AC", f"P={out}:PDAC", "--pair", "A,P"]
+    )
+    assert rc == 0
+    table = (tmp_path / "comparison_matched.csv").read_text().splitlines()
+    assert [row.split(",")[0] for row in table[1:]] == ["A", "P"]
+    welch = (tmp_path / "welch.csv").read_text().splitlines()
+    assert len(welch) == 4 and all(row.startswith("A vs P") for row in welch[1:])
+    assert load_script("compare_epd").main(["--out", str(tmp_path), f"A={out}:XX"]) == 2

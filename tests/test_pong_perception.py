@@ -113,3 +113,54 @@ def test_schedule_scaling():
     assert StageSchedule().boundaries == (350_000, 700_000, 1_500_000)
     assert StageSchedule().scaled(0.1).boundaries == (35_000, 70_000, 150_000)
     assert [StageSchedule().stage_at(f) for f in (0, 349_999, 350_000, 1_500_000)] == [1, 1, 2, 4]
+
+
+def test_stage_switches_at_finished_training_episodes_with_unit_episodes():
+    n_envs = 16
+    schedule = StageSchedule((5, 12, 30), unit="episodes")
+    counter = FrameCounter()
+    venv = VecStagedPerception(pong.make_vec_env(n_envs, seed=0), schedule, counter)
+    test_venv = VecStagedPerception(pong.make_vec_env(3, seed=1), schedule, counter, advance=False)
+    venv.reset()
+    finished, seen = 0, []
+    rng = np.random.default_rng(0)
+    while finished < 40:
+        obs, _, dones, infos = venv.step(rng.integers(0, 3, n_envs))
+        finished += int(dones.sum())
+        assert counter.episodes == finished and counter.frames % n_envs == 0
+        assert venv.stage == schedule.stage_at(finished) == test_venv.stage
+        revealed = {name for j, name in enumerate(STATE_NAMES) if not (obs[:, j] == 0.5).all()}
+        assert revealed <= REVEALED[venv.stage]
+        for i in np.flatnonzero(dones):  # terminal observations carry the stage after the step
+            term = infos[i]["terminal_observation"]
+            hidden = {name for j, name in enumerate(STATE_NAMES) if term[j] == 0.5}
+            assert hidden >= set(STATE_NAMES) - REVEALED[venv.stage]
+        seen.append(venv.stage)
+    assert seen[0] == 1 and seen[-1] == 4 and sorted(seen) == seen
+    test_venv.reset()
+    test_venv.step(np.ones(3, dtype=int))
+    assert counter.episodes == finished  # the test env does not advance the episode count
+
+
+def test_single_env_staged_wrapper_counts_episodes():
+    counter = FrameCounter()
+    env = StagedPerception(
+        pong.EPDPongEnv(max_frames=3), StageSchedule((1, 2, 3), unit="episodes"), counter
+    )
+    env.reset(seed=0)
+    stages = []
+    for _ in range(9):
+        obs, _, done, _, _ = env.step(1)
+        stages.append(env.stage)
+        if done:
+            env.reset()
+    assert counter.episodes == 3 and counter.frames == 9
+    assert stages == [1, 1, 2, 2, 2, 3, 3, 3, 4]
+
+
+def test_schedule_unit_is_checked_and_kept_by_scaling():
+    with pytest.raises(ValueError, match="unit"):
+        StageSchedule((1, 2, 3), unit="seconds")
+    scaled = StageSchedule((100, 200, 300), unit="episodes").scaled(0.5)
+    assert scaled.boundaries == (50, 100, 150) and scaled.unit == "episodes"
+    assert StageSchedule().unit == "frames"
