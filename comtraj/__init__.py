@@ -7,6 +7,7 @@ Pure numpy/scipy: no torch, no mujoco. One implementation of
 * the area metric and the similarity of equation 15 (:func:`area`, :func:`similarity`),
 * the COM CSV format (:func:`read_csv`, :func:`write_csv`),
 * the versioned on-disk template dataset of Algorithm 4 (:func:`write_unit`, :func:`load_dataset`),
+* the timing of a rise by one rule for simulations and data (:func:`rise_window`),
 * the bank of simulated (omega, trajectory) pairs (:class:`SimulationBank`, :func:`load_bank`).
 """
 
@@ -20,6 +21,7 @@ from comtraj.dataset import (
     TemplateDataset,
     TemplateUnit,
     load_dataset,
+    omega_folder,
     unit_dir,
     unit_exists,
     write_manifest,
@@ -35,12 +37,15 @@ from comtraj.preprocess import (
     resample_x_of_y,
     select_top_k,
 )
+from comtraj.timing import RISE_END, RISE_ONSET, observe, rise_duration, rise_window
 from comtraj.trajectory import ComTrajectory, TrajectoryError, validate_arrays
 
 __all__ = [
     "BANK_FORMAT",
     "BANK_VERSION",
     "DEFAULT_N_POINTS",
+    "RISE_END",
+    "RISE_ONSET",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "ComTrajectory",
@@ -56,10 +61,14 @@ __all__ = [
     "mean_trajectory",
     "monotone_subsequence",
     "normalise",
+    "observe",
+    "omega_folder",
     "pairwise_similarity",
     "read_csv",
     "resample_many",
     "resample_x_of_y",
+    "rise_duration",
+    "rise_window",
     "select_top_k",
     "similarity",
     "unit_dir",

@@ -114,13 +114,13 @@ class SimulationBank:
         d = None if self.duration is None else self.duration[index]
         return SimulationBank(self.omega[index], self.X[index], g, self.meta, d)
 
-    def with_duration_feature(self) -> SimulationBank:
-        """The bank with ``log(duration)`` appended to every row of ``X`` (for estimators that
-        may use the rise's timing as well as its path)."""
+    def with_duration_feature(self, weight: float = 1.0) -> SimulationBank:
+        """The bank with ``weight * log(duration)`` appended to every row of ``X`` (for
+        estimators that may use the rise's timing as well as its path)."""
         if self.duration is None:
             raise DatasetError("SimulationBank: field 'duration' is missing (needed for the "
                                "duration feature)")
-        return SimulationBank(self.omega, np.c_[self.X, np.log(self.duration)], self.group,
+        return SimulationBank(self.omega, np.c_[self.X, weight * np.log(self.duration)], self.group,
                               self.meta, self.duration)
 
     @classmethod

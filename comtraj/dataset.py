@@ -124,7 +124,9 @@ class Episode:
 # ---------------------------------------------------------------------------------------------
 
 
-def _omega_name(omega: float) -> str:
+def omega_folder(omega: float) -> str:
+    """The folder name of an omega, exact to 1e-6: ``omega_0.30`` on the two-decimal grid,
+    more digits otherwise (``omega_0.125``). The one rule for every per-omega folder."""
     omega = float(omega)
     if not np.isfinite(omega):
         raise ValueError(f"omega must be finite, got {omega}")
@@ -139,7 +141,7 @@ def unit_dir(root: str | Path, omega: float, trial: int) -> Path:
     trial = int(trial)
     if trial < 0:
         raise ValueError(f"trial must be >= 0, got {trial}")
-    return Path(root) / UNITS_DIR / _omega_name(omega) / f"trial_{trial:03d}"
+    return Path(root) / UNITS_DIR / omega_folder(omega) / f"trial_{trial:03d}"
 
 
 def unit_exists(root: str | Path, omega: float, trial: int) -> bool:

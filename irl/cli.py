@@ -98,6 +98,9 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
                    help="trained NPE (.pt, from a previous run's out/npe.pt); default: train one")
     p.add_argument("--alpha", type=float, default=0.01,
                    help="misspecification test level: trials with p < alpha are flagged")
+    p.add_argument("--timing", action="store_true",
+                   help="give every method the trial's rise duration too (5-95 %% of the rise); "
+                        "needs a --bank with durations, e.g. from scripts/optimal_bank.py")
     a = p.parse_args(argv)
     single_thread()
     if not 0 < a.alpha < 1:
@@ -109,7 +112,7 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
             a.files, a.templates, a.out, model_path=a.model, methods=methods, units=a.units,
             forward_sign=a.forward_sign, truth=truth, augment_K=a.augment,
             config=preset(a.preset), seed=a.seed, bank_path=a.bank, npe_path=a.npe,
-            alpha=a.alpha,
+            alpha=a.alpha, timing=a.timing,
         )
     except FatalError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -136,9 +139,10 @@ def recovery_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
                    help="training budgets (smoke: seconds, for tests)")
-    p.add_argument("--methods", default="tm,kernel,dann,npe,npe_time",
-                   help="comma list of tm, kernel, dann, npe, npe_time (the NPE also given "
-                        "the rise duration; skipped for banks without durations)")
+    p.add_argument("--methods", default="tm,kernel,dann,npe,tm_time,dann_time,npe_time",
+                   help="comma list of tm, kernel, dann, npe and tm_time, dann_time, npe_time "
+                        "(the same given the rise duration too; skipped for banks without "
+                        "durations)")
     p.add_argument("--holdout", type=float, default=0.2,
                    help="share of the training bank held out for calibration")
     p.add_argument("--seed", type=int, default=0)

@@ -43,6 +43,7 @@ from comtraj import (
     load_dataset,
     read_csv,
     resample_x_of_y,
+    rise_duration,
 )
 from irl import plots
 from irl.dann import DANN
@@ -101,10 +102,18 @@ def evaluate_subjects(
     bank_path: str | Path | None = None,
     npe_path: str | Path | None = None,
     alpha: float = 0.01,
+    timing: bool = False,
+    duration_weight: float = 60.0,
     log: Callable[[str], None] = print,
     err: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
 ) -> HumanResult:
-    """Estimate omega for every trial and subject in ``files``; see the module docstring."""
+    """Estimate omega for every trial and subject in ``files``; see the module docstring.
+
+    With ``timing`` every method is also given each trial's rise duration (the 5-95 % rule of
+    :func:`comtraj.rise_duration`, the rule the banks use), as ``duration_weight * log(d)``
+    appended to the path, and every estimator is fitted on ``bank_path`` (which must record
+    durations): IRL-TM on its simulations labelled by their nearest template omega, IRL-DANN
+    trained on it (no CNMP augmentation: CNMPs make paths without time)."""
     for m in methods:
         if m not in METHOD_NAMES:
             raise FatalError(f"unknown method {m!r}; choose from {sorted(METHOD_NAMES)}")
@@ -125,6 +134,9 @@ def evaluate_subjects(
         try:
             trajs = read_csv(f, units=units, forward_sign=forward_sign)
             rows = [(t, resample_x_of_y(t, ds.n_points)) for t in trajs]
+            if timing:
+                rows = [(t, np.r_[x, duration_weight * np.log(_rise_duration(f, t))])
+                        for t, x in rows]
         except TrajectoryError as exc:
             res.failed.append(str(exc))
             err(f"error: {exc}")
@@ -137,12 +149,19 @@ def evaluate_subjects(
 
     # ---- estimators -----------------------------------------------------------------------
     cfg = config or preset("fast")
+    bank = _bank(ds, bank_path, log)
     predictors = {}
-    if "tm" in methods:
+    if timing:
+        if bank_path is None or bank.duration is None:
+            raise FatalError(f"{bank_path or templates_dir}: field duration: --timing needs a "
+                             f"--bank that records rise durations (scripts/optimal_bank.py)")
+        bank = bank.with_duration_feature(duration_weight)
+        predictors = _timed_predictors(bank, ds.omegas, methods, cfg, seed, log)
+    if "tm" in methods and not timing:
         tm = TemplateMatcher(cfg.tm).fit(data)
         log(f"IRL-TM: {len(ds.omegas)} templates, k={tm.k_:g} (cross-validated)")
         predictors["tm"] = tm.predict
-    if "dann" in methods:
+    if "dann" in methods and not timing:
         if model_path is not None:
             try:
                 model = DANN.load(model_path)
@@ -161,7 +180,6 @@ def evaluate_subjects(
             log(f"IRL-DANN: saved {path} (reuse with --model)")
         predictors["dann"] = model.predict
 
-    bank = _bank(ds, bank_path, log)
     posteriors = {}
     if "tm" in predictors:
         kp = KernelPosterior().fit(bank)
@@ -219,7 +237,8 @@ def evaluate_subjects(
             if truth is not None:
                 row["omega_true"] = truth.get(s, float("nan"))
             res.per_subject.append(row)
-            plot_items[m].append({**row, "X": X[keep] if keep.size else X[idx]})
+            path = X[:, :ds.n_points]  # without the timing feature
+            plot_items[m].append({**row, "X": path[keep] if keep.size else path[idx]})
 
     # ---- outputs ----------------------------------------------------------------------------
     out.mkdir(parents=True, exist_ok=True)
@@ -294,10 +313,37 @@ def _bank(ds, bank_path, log) -> SimulationBank:
         except DatasetError as exc:
             raise FatalError(str(exc)) from exc
         log(f"simulation bank: {bank_path} ({len(bank)} simulations)")
-    if bank.n_points != ds.n_points:
+    if bank.n_points != ds.n_points and not (bank.duration is not None
+                                             and bank.n_points == ds.n_points + 1):
         raise FatalError(f"{bank_path}: bank has {bank.n_points} points, templates have "
                          f"{ds.n_points}")
     return bank
+
+
+def _rise_duration(path: str | Path, traj) -> float:
+    try:
+        return rise_duration(traj.time, traj.com_y)
+    except TrajectoryError as exc:
+        raise TrajectoryError(f"{path}: trial {traj.trial}: {exc}") from None
+
+
+def _timed_predictors(bank: SimulationBank, grid: np.ndarray, methods: Sequence[str],
+                      cfg: StudyConfig, seed: int, log) -> dict[str, Callable]:
+    """IRL-TM and IRL-DANN fitted on a bank whose rows end with the timing feature."""
+    from irl.posterior import nearest_node
+
+    predictors = {}
+    if "tm" in methods:
+        tm = TemplateMatcher(cfg.tm).fit(bank.X, nearest_node(bank.omega, np.asarray(grid)))
+        log(f"IRL-TM (path + duration): {len(bank)} simulations at {len(grid)} template omegas, "
+            f"k={tm.k_:g} (cross-validated)")
+        predictors["tm"] = tm.predict
+    if "dann" in methods:
+        model = DANN(replace(cfg.dann, n_points=bank.n_points, seed=seed))
+        model.fit(bank.X, bank.omega)
+        log(f"IRL-DANN (path + duration): trained on {len(bank)} simulations")
+        predictors["dann"] = model.predict
+    return predictors
 
 
 def _npe(bank, npe_path, cfg: StudyConfig, seed: int, out: Path, res: HumanResult, log) -> NPE:

@@ -10,7 +10,10 @@ methods are designed for) and a test bank of simulations at omegas off the train
 * ``kernel``: IRL-TM kernel posterior (:class:`irl.posterior.KernelPosterior`);
 * ``dann``: IRL-DANN point estimate trained on the bank (no CNMP augmentation: CNMPs are per
   grid omega, and a bank gives as many simulations as wanted);
-* ``npe``: the neural posterior estimator (:class:`irl.posterior.NPE`).
+* ``npe``: the neural posterior estimator (:class:`irl.posterior.NPE`);
+* ``tm_time``, ``dann_time``, ``npe_time``: the same three given the rise's timing as well, the
+  path with ``duration_weight * log(rise duration)`` appended (banks that record durations only;
+  the duration is measured by :func:`comtraj.rise_duration`, the rule used for recorded data).
 
 On the test bank: estimate (posterior mean for posterior methods) vs truth, R^2, bias, RMSE,
 per true omega bias / RMSE / mean 90 % interval width / coverage, and confusion matrices of true
@@ -42,10 +45,11 @@ from irl.report import write_json
 from irl.tm import TemplateMatcher, TMConfig
 
 METHODS = {"tm": "IRL-TM", "kernel": "IRL-TM kernel posterior", "dann": "IRL-DANN",
-           "npe": "NPE", "npe_time": "NPE (path + duration)"}
+           "npe": "NPE", "tm_time": "IRL-TM (path + duration)",
+           "dann_time": "IRL-DANN (path + duration)", "npe_time": "NPE (path + duration)"}
 POSTERIOR_METHODS = ("kernel", "npe", "npe_time")
-# beyond the thesis: the NPE also given log(rise duration), when both banks record durations
-NEEDS_DURATION = ("npe_time",)
+# beyond the thesis: the methods also given log(rise duration), when both banks record durations
+NEEDS_DURATION = ("tm_time", "dann_time", "npe_time")
 SYNTHETIC_BANNER = "*** SYNTHETIC banks (irl.synthetic): results demonstrate the code only ***"
 
 
@@ -63,6 +67,10 @@ class RecoveryConfig:
     kernel: KernelConfig = field(default_factory=KernelConfig)
     dann: DANNConfig = field(default_factory=lambda: DANNConfig(n_steps=1500))
     npe: NPEConfig = field(default_factory=NPEConfig)
+    #: scale of the appended log-duration: with IRL-TM's mean eq-15 distance, a 1 % longer
+    #: rise then weighs as much as a shift of the whole path by 0.6 % of the rise (the neural
+    #: methods standardise their inputs, so it does not matter to them)
+    duration_weight: float = 60.0
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
@@ -222,9 +230,9 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
             continue
         t0 = time.perf_counter()
         log(f"{METHODS[m]}: fitting on {len(fit)} simulations ...")
+        f_, h_, t_ = ((b.with_duration_feature(cfg.duration_weight) for b in (fit, hold, test))
+                      if m in NEEDS_DURATION else (fit, hold, test))
         if m in POSTERIOR_METHODS:
-            f_, h_, t_ = ((b.with_duration_feature() for b in (fit, hold, test))
-                          if m in NEEDS_DURATION else (fit, hold, test))
             if m == "kernel":
                 est = KernelPosterior(replace(cfg.kernel, seed=cfg.seed)).fit(f_)
                 fitted[m] = est.info()
@@ -240,16 +248,16 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
                 calib[m] = calibrate(est.posterior(h_.X), hold.omega, method=METHODS[m],
                                      n_samples=cfg.n_sbc_samples, tol=cfg.tol,
                                      rng=np.random.default_rng(cfg.seed + 1))
-        elif m == "tm":
+        elif m in ("tm", "tm_time"):
             kp = KernelPosterior(cfg.kernel)
             labels = nearest_node(fit.omega, kp.grid_for(fit.omega))
-            tm = TemplateMatcher(replace(cfg.tm, seed=cfg.seed)).fit(fit.X, labels)
-            estimates[m] = {"mean": tm.predict(test.X)}
+            tm = TemplateMatcher(replace(cfg.tm, seed=cfg.seed)).fit(f_.X, labels)
+            estimates[m] = {"mean": tm.predict(t_.X)}
             fitted[m] = {"k": tm.k_, "templates": tm.template_omegas_, "cv_mse": tm.cv_mse_}
         else:
-            dn = DANN(replace(cfg.dann, n_points=train.n_points, seed=cfg.seed))
-            dn.fit(fit.X, fit.omega)
-            estimates[m] = {"mean": dn.predict(test.X)}
+            dn = DANN(replace(cfg.dann, n_points=f_.n_points, seed=cfg.seed))
+            dn.fit(f_.X, f_.omega)
+            estimates[m] = {"mean": dn.predict(t_.X)}
             fitted[m] = {"n_train": len(fit), "config": asdict(dn.config)}
         wall[m] = time.perf_counter() - t0
     _, A = distinguishability(test.X, test.omega)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comtraj import SimulationBank, TrajectoryError, resample_x_of_y
+from comtraj import SimulationBank, TrajectoryError, resample_x_of_y, rise_duration
 from squatsim.solver import SolverConfig, conditioned_env_kwargs, evaluate_policy
 
 
@@ -47,8 +47,8 @@ def simulate_bank(
 
     Episodes are split evenly over the policies; only successful, usable episodes are kept.
     Every rollout is an independent draw from the (fixed) simulator, so each is its own
-    ``group``; which policy played it is in ``meta["policy_trial"]``; ``duration`` is the time
-    from the start of the rise to the success criterion (s).
+    ``group``; which policy played it is in ``meta["policy_trial"]``; ``duration`` is the rise's
+    duration by the rule used for recorded data (:func:`comtraj.rise_duration`, s).
     """
     from stable_baselines3 import PPO
 
@@ -73,13 +73,15 @@ def simulate_bank(
                     continue
                 counts["success"] += 1
                 try:
-                    keep_x.append(resample_x_of_y(ep.trajectory(), n_points))
+                    x = resample_x_of_y(ep.trajectory(), n_points)
+                    d = rise_duration(ep.time, ep.com_y)
                 except TrajectoryError:
                     continue
                 counts["usable"] += 1
+                keep_x.append(x)
                 keep_w.append(wi)
                 keep_g.append(trial)
-                keep_d.append(float(ep.time[-1]))
+                keep_d.append(d)
     if not keep_w:
         raise ValueError(f"{templates}: no successful episode to put in the bank")
     meta = {"source": "squatsim conditioned policies", "templates": str(templates),

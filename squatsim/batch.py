@@ -33,7 +33,7 @@ class StartConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.depth <= 1.0:
             raise ValueError(f"start depth must be in (0, 1], got {self.depth}")
-        if self.noise_scale < 0:
+        if not self.noise_scale >= 0:  # NaN too
             raise ValueError(f"reset_noise_scale must be >= 0, got {self.noise_scale}")
 
 

@@ -140,9 +140,9 @@ class OptimalSolver:
             return tried[k]
 
         best = attempt(steps, guess)
-        # pattern search on the step count: coarse strides from a cold start, fine ones when a
-        # neighbouring solution (another omega or start) already put it close
-        for stride in ((8, 4, 2, 1) if guess is None else (2, 1)):
+        # pattern search on the step count: coarse strides from a cold start, a walk by single
+        # steps when a neighbouring solution (another omega or start) already put it close
+        for stride in ((8, 4, 2, 1) if guess is None else (1,)):
             improved = True
             while improved:
                 improved = False
@@ -159,10 +159,11 @@ class OptimalSolver:
                      seed: OptimalSolution | None) -> OptimalSolution:
         nlp = _problem(self.body, self.task, self.config, steps)
         params = np.concatenate([[omega], x0])
-        inits = ([nlp.resample(seed, x0)] if seed is not None else []) + [nlp.initial_guess(x0)]
+        inits = ([(nlp.resample(seed, x0), True)] if seed is not None else []) + [
+            (nlp.initial_guess(x0), False)]
         best = None
-        for init in inits:
-            sol = nlp.run(init, params, omega)
+        for init, warm in inits:
+            sol = nlp.run(init, params, omega, warm)
             if best is None or _better(sol, best):
                 best = sol
             if sol.converged:
@@ -281,12 +282,19 @@ class _Shooting:
                                    np.tile([1.0, 1.0, 1.0, np.inf], steps)])
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.width, self.n_sub = width, n_sub
-        self.solver = ca.nlpsol("squat", "ipopt", {"x": w, "p": p, "f": objective,
-                                                   "g": ca.vertcat(*g)}, {
-            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.tol": config.tol, "ipopt.max_iter": config.max_iter,
-            "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 10,
-            "ipopt.mu_strategy": "adaptive"})
+        problem = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
+        options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                   "ipopt.tol": config.tol, "ipopt.max_iter": config.max_iter,
+                   "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 10}
+        self.solver = ca.nlpsol("squat", "ipopt", problem,
+                                {**options, "ipopt.mu_strategy": "adaptive"})
+        # from a neighbouring solution: start the barrier small and keep the start point, or
+        # IPOPT's default barrier pulls the start away from the optimum it is near (about 40
+        # iterations instead of 50-330 on the omega 0.5 optimum stretched by 1-2 steps)
+        self.warm_solver = ca.nlpsol("squat_warm", "ipopt", problem, {
+            **options, "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3,
+            "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
+            "ipopt.warm_start_mult_bound_push": 1e-6})
 
     def _pack(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Decision vector from states at the control steps (K+1, 3) and torques (K, 3)."""
@@ -320,12 +328,13 @@ class _Shooting:
         q[0], qd[0] = x0[:3], x0[3:]
         return self._pack(q, qd * stretch, u)
 
-    def run(self, init: np.ndarray, params: np.ndarray, omega: float) -> OptimalSolution:
+    def run(self, init: np.ndarray, params: np.ndarray, omega: float,
+            warm: bool = False) -> OptimalSolution:
+        solver = self.warm_solver if warm else self.solver
         start = _time.perf_counter()
-        out = self.solver(x0=init, p=params, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg,
-                          ubg=self.ubg)
+        out = solver(x0=init, p=params, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
         seconds = _time.perf_counter() - start
-        stats = self.solver.stats()
+        stats = solver.stats()
         raw = np.asarray(out["x"]).ravel()
         n = self.width * self.n_sub
         blocks = raw[:n].reshape(self.n_sub, self.width)[::FRAME_SKIP]

@@ -9,13 +9,26 @@ written as they finish, so a re-run resumes; the manifest records how the spread
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from comtraj import Episode, unit_exists, write_manifest, write_unit
+from comtraj import (
+    RISE_END,
+    RISE_ONSET,
+    Episode,
+    SimulationBank,
+    TrajectoryError,
+    observe,
+    resample_x_of_y,
+    rise_duration,
+    unit_exists,
+    write_manifest,
+    write_unit,
+)
 from squatsim.body import REFERENCE_BODY, BodyModel
 from squatsim.optimal import OptimalConfig, OptimalSolver, replay, start_state
 from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
@@ -145,3 +158,99 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
     summary["all_stood_up"] = all(r["outcome"] == "success" for rs in rows.values() for r in rs)
     return {"rows": {f"{k:g}": v for k, v in rows.items()}, "summary": summary,
             "task": task, "optimal": asdict(config)}
+
+
+# -- banks of optimal rises (parameter recovery, issue 11 section 4) ---------------------------
+
+def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFERENCE_BODY,
+               start_noise: float = 0.03, task: dict | None = None,
+               config: OptimalConfig | None = None, shard: int = 0, shards: int = 1,
+               log=print) -> Path:
+    """Solve ``n`` optimal rises at omegas drawn uniformly from [0, 1], each from its own start
+    perturbed by uniform noise of ``start_noise`` rad on the joint angles, and replay each in
+    the simulator; one JSON record per rise in ``out/solutions`` (finished ones are skipped, so
+    a re-run resumes). ``shard`` of ``shards`` takes every ``shards``-th draw, so that several
+    processes can share one bank. Draw ``i`` depends on ``seed`` and ``i`` only, so a larger
+    ``n`` extends a bank. Rises are solved in order of omega, each warm-started from the last."""
+    task = dict(WELL_POSED_TASK if task is None else task)
+    config = config or OptimalConfig(**WELL_POSED_PHYSICS)
+    if n < 1 or not 0 <= shard < shards:
+        raise ValueError(f"solve_bank: need n >= 1 and 0 <= shard < shards, got {n}, "
+                         f"{shard}, {shards}")
+    # draw i comes from its own stream, so a bank of n is the first n of a larger one
+    draws = [np.random.default_rng(np.random.SeedSequence([seed, i])).uniform(0.0, 1.0, 4)
+             for i in range(n)]
+    omegas = np.array([d[0] for d in draws])
+    noise = np.array([start_noise * (2.0 * d[1:] - 1.0) for d in draws])
+    out = Path(out)
+    (out / "solutions").mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps({
+        "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
+        "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
+        "optimal": asdict(config)}, indent=1))
+    solver = OptimalSolver(body, TaskConfig(**task), config)
+    for i in sorted(range(shard, n, shards), key=lambda j: omegas[j]):
+        path = out / "solutions" / f"{i:05d}.json"
+        if path.exists():
+            continue
+        x0 = start_state(body)
+        x0[:3] += noise[i]
+        t0 = time.perf_counter()
+        sol = solver.solve(float(omegas[i]), start=x0)
+        rep = replay(sol, body, TaskConfig(omega=float(omegas[i]), **task), start=x0,
+                     config=config)
+        record = {"index": i, "omega": float(omegas[i]), "start": x0.tolist(),
+                  "steps": sol.steps, "converged": sol.converged, "status": sol.status,
+                  "predicted_return": sol.predicted_return,
+                  "episode_return": rep.episode_return, "success": rep.success,
+                  "termination_reason": rep.termination_reason, "time": rep.time.tolist(),
+                  "com": rep.com.tolist(), "solve_seconds": round(time.perf_counter() - t0, 2)}
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(record))
+        tmp.replace(path)
+        log(f"rise {i}: omega {omegas[i]:.3f}, {rep.termination_reason}, {sol.duration:.2f} s, "
+            f"return {rep.episode_return:.2f} (solver {sol.predicted_return:.2f}), "
+            f"{record['solve_seconds']} s")
+    return out
+
+
+def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 0.002,
+                        seed: int = 0, n_points: int = 60) -> SimulationBank:
+    """The :class:`comtraj.SimulationBank` of the rises :func:`solve_bank` wrote: each
+    successful rise observed at ``rate`` Hz with Gaussian noise of ``noise`` m
+    (:func:`comtraj.observe`), then its x = f(y) path and its rise duration by the rule used for
+    recorded data (:func:`comtraj.rise_duration`). Rises that failed are dropped and counted."""
+    root = Path(out)
+    files = sorted((root / "solutions").glob("*.json"))
+    if not files:
+        raise ValueError(f"{root}: no solutions/*.json (run solve_bank first)")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
+    keep_w, keep_x, keep_d, keep_i = [], [], [], []
+    counts = {"solutions": len(files), "success": 0, "usable": 0}
+    for f in files:
+        rec = json.loads(f.read_text())
+        if not rec["success"]:
+            continue
+        counts["success"] += 1
+        t, com = observe(np.array(rec["time"]), np.array(rec["com"]), rate, noise, rng)
+        try:
+            x = resample_x_of_y((com[:, 0], com[:, 1]), n_points)
+            d = rise_duration(t, com[:, 1])
+        except TrajectoryError:
+            continue
+        counts["usable"] += 1
+        keep_w.append(rec["omega"])
+        keep_x.append(x)
+        keep_d.append(d)
+        keep_i.append(rec["index"])
+    if not keep_w:
+        raise ValueError(f"{root}: no successful rise to put in the bank")
+    config = json.loads((root / "config.json").read_text())
+    meta = {"source": "squatsim.optimal (reference optimal-control solver)",
+            "solutions": str(root), "config": config, "counts": counts, "synthetic": False,
+            "observation": {"rate_hz": rate, "noise_m": noise, "seed": seed},
+            "duration": f"rise onset to end, {RISE_ONSET:.0%} to {RISE_END:.0%} of the rise "
+                        f"(comtraj.rise_duration)", "index": keep_i}
+    return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
+                          group=np.array(keep_i, dtype=np.int64), meta=meta,
+                          duration=np.array(keep_d))

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from comtraj import ComTrajectory, load_dataset, write_csv
+from comtraj import ComTrajectory, load_dataset, observe, write_csv
 from squatsim.body import BodyModel
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 from squatsim.rollout import load_policy, run_episode
@@ -38,15 +37,6 @@ DEFAULT_SUBJECTS = (
     DemoSubject("subject03", 0.8, 1.64, 58.0, "female"),
     DemoSubject("subject04", 1.0, 1.72, 70.0, "female"),
 )
-
-
-def record_trial(time: np.ndarray, com_x: np.ndarray, com_y: np.ndarray, rate_hz: float,
-                 noise_m: float, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """Resample a simulated COM path at ``rate_hz`` (cubic) and add measurement noise (m)."""
-    t = np.arange(0.0, time[-1] + 1e-9, 1.0 / rate_hz)
-    x = CubicSpline(time, com_x)(t) + rng.normal(0, noise_m, t.size)
-    y = CubicSpline(time, com_y)(t) + rng.normal(0, noise_m, t.size)
-    return t, x, y
 
 
 def simulate_subjects(
@@ -84,17 +74,67 @@ def simulate_subjects(
             attempts += 1
             if not episode.success:
                 continue
-            t, x, y = record_trial(episode.time, episode.com_x, episode.com_y, rate_hz,
-                                   noise_mm / 1000.0, rng)
-            recorded.append(ComTrajectory(t, x, y, subject=s.name, trial=len(recorded) + 1,
-                                          source=f"simulated {s.name}"))
+            t, com = observe(episode.time, np.column_stack([episode.com_x, episode.com_y]),
+                             rate_hz, noise_mm / 1000.0, rng)
+            recorded.append(ComTrajectory(t, com[:, 0], com[:, 1], subject=s.name,
+                                          trial=len(recorded) + 1, source=f"simulated {s.name}"))
         if recorded:
             write_csv(out / f"{s.name}.csv", recorded)
         summary.append({"subject": s.name, "omega": s.omega, "height": s.height,
                         "mass": s.mass, "sex": s.sex, "trials": len(recorded),
                         "attempts": attempts})
+    _write_truth(out, summary)
+    return summary
+
+
+def simulate_optimal_subjects(
+    out: str | Path,
+    subjects: tuple[DemoSubject, ...] = DEFAULT_SUBJECTS,
+    trials: int = 5,
+    rate_hz: float = 100.0,
+    noise_mm: float = 2.0,
+    seed: int = 0,
+    start_noise: float = 0.03,
+    log=print,
+) -> list[dict]:
+    """As :func:`simulate_subjects`, but each trial is the reference solver's optimum
+    (:mod:`squatsim.optimal`) for the subject's own body and omega in the well-posed task, from
+    a start perturbed by ``start_noise`` rad (:func:`squatsim.reference.perturbed_starts`; the
+    first trial from the noise-free squat), replayed in the simulator."""
+    from squatsim.optimal import OptimalConfig, OptimalSolver, replay
+    from squatsim.reference import perturbed_starts
+    from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = OptimalConfig(**WELL_POSED_PHYSICS)
+    rng = np.random.default_rng(seed)
+    summary = []
+    for k, s in enumerate(subjects):
+        body = BodyModel.from_anthropometry(s.height, s.mass, s.sex)  # type: ignore[arg-type]
+        solver = OptimalSolver(body, TaskConfig(**WELL_POSED_TASK), config)
+        task = TaskConfig(omega=s.omega, **WELL_POSED_TASK)
+        recorded = []
+        for x0 in perturbed_starts(body, trials, start_noise, seed + 1000 * k):
+            rep = replay(solver.solve(s.omega, start=x0), body, task, start=x0, config=config)
+            log(f"{s.name} trial {len(recorded) + 1}: {rep.termination_reason}")
+            if not rep.success:
+                continue
+            t, com = observe(rep.time, rep.com, rate_hz, noise_mm / 1000.0, rng)
+            recorded.append(ComTrajectory(t, com[:, 0], com[:, 1], subject=s.name,
+                                          trial=len(recorded) + 1,
+                                          source=f"simulated {s.name} (optimal)"))
+        if recorded:
+            write_csv(out / f"{s.name}.csv", recorded)
+        summary.append({"subject": s.name, "omega": s.omega, "height": s.height,
+                        "mass": s.mass, "sex": s.sex, "trials": len(recorded),
+                        "attempts": trials})
+    _write_truth(out, summary)
+    return summary
+
+
+def _write_truth(out: Path, summary: list[dict]) -> None:
     with open(out / "truth.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(summary[0]))
         writer.writeheader()
         writer.writerows(summary)
-    return summary

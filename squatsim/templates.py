@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from comtraj import omega_folder
 from squatsim.solver import SolverConfig
 
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
@@ -84,7 +85,7 @@ class Unit:
 
     @property
     def label(self) -> str:
-        w = "conditioned" if self.omega is None else f"{self.omega:.2f}"
+        w = "conditioned" if self.omega is None else f"{self.omega:g}"
         stage = f" stage={self.stage}" if self.stage else ""
         return f"omega={w} trial={self.trial}{stage}"
 
@@ -100,8 +101,21 @@ def plan_units(omegas: Sequence[float], trials: int, base_seed: int,
     if solver == "conditioned":
         return [Unit(None, t, base_seed + 500_000 + t, tuple(float(w) for w in omegas))
                 for t in range(1, trials + 1)]
-    return [Unit(float(w), t, base_seed + 1000 * int(round(w * 100)) + t)
+    return [Unit(float(w), t, unit_seed(base_seed, float(w), t))
             for w in omegas for t in range(1, trials + 1)]
+
+
+def unit_seed(base_seed: int, omega: float, trial: int) -> int:
+    """The training seed of an (omega, trial) unit, distinct for omegas that differ by 1e-6.
+
+    On the two-decimal grid it is the historical ``base + 1000 * (100 omega) + trial`` (so the
+    committed datasets reproduce); any other omega gets a seed from
+    ``SeedSequence([base, trial, round(1e6 omega)])`` above that range."""
+    hundredths = round(omega * 100)
+    if abs(hundredths - omega * 100) < 1e-7:
+        return base_seed + 1000 * hundredths + trial
+    state = np.random.SeedSequence([base_seed, trial, round(omega * 1e6)]).generate_state(1)
+    return base_seed + 1_000_000 + int(state[0])
 
 
 def validate_options(omegas: Sequence[float], trials: int, workers: int, backend: str,
@@ -114,8 +128,8 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
     for w in omegas:
         if not (isinstance(w, (int, float)) and np.isfinite(w) and 0.0 <= w <= 1.0):
             raise OptionError(f"--omegas: {w!r} is outside [0, 1]")
-    if len(set(omegas)) != len(omegas) or not omegas:
-        raise OptionError("--omegas: give one or more distinct values")
+    if len({omega_folder(w) for w in omegas}) != len(omegas) or not omegas:
+        raise OptionError("--omegas: give one or more values that differ by at least 1e-6")
     if trials < 1:
         raise OptionError(f"--trials: must be >= 1, got {trials}")
     if workers < 1:
@@ -154,7 +168,7 @@ def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega
 
 
 def policy_dir(root: Path, unit: Unit) -> Path:
-    folder = "conditioned" if unit.omega is None else f"omega_{unit.omega:.2f}"
+    folder = "conditioned" if unit.omega is None else omega_folder(unit.omega)
     return root / "policies" / folder / f"trial_{unit.trial:03d}"
 
 

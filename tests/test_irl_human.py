@@ -229,3 +229,26 @@ def test_too_few_simulations_for_the_misspecification_test_is_one_line(setup, tm
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert err[-1].startswith(f"error: {tiny}: the misspecification test needs more than")
+
+
+def test_timing_gives_every_method_the_rise_duration_and_needs_a_timed_bank(setup, tmp_path,
+                                                                           capsys):
+    root, model_path, subjects, _ = setup
+    args = ["--templates", str(root), "--timing", "--out", str(tmp_path / "o"), str(subjects[0])]
+    assert evaluate_human_main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "field duration: --timing needs a --bank" in err[0]
+    plain = SimulationBank.from_dataset(load_dataset(root))
+    rng = np.random.default_rng(0)
+    timed = SimulationBank(plain.omega, plain.X, plain.group, plain.meta,
+                           duration=np.exp(1.2 - plain.omega + rng.normal(0, 0.05, len(plain))))
+    bank = timed.save(tmp_path / "timed.npz")
+    assert evaluate_human_main([*args[:-1], "--bank", str(bank), "--npe",
+                                str(model_path.with_name("npe.pt")), str(subjects[0])]) == 2
+    assert "NPE expects 60 points, the bank has 61" in capsys.readouterr().err
+    assert evaluate_human_main([*args[:-1], "--bank", str(bank), str(subjects[0])]) == 0
+    out = capsys.readouterr().out
+    assert "IRL-TM (path + duration)" in out and "IRL-DANN (path + duration)" in out
+    rows = list(csv.DictReader((tmp_path / "o" / "omega_per_trial.csv").open()))
+    assert {r["method"] for r in rows} == {"IRL-TM", "IRL-DANN"} and len(rows) == 2 * 3
+    assert all(0.0 <= float(r["omega"]) <= 1.0 for r in rows)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from irl.cli import recovery_main
+from irl.dann import DANNConfig
 from irl.recovery import PRESETS, distinguishability, run_recovery
 from irl.synthetic import synthetic_bank
 
@@ -61,7 +62,7 @@ def test_grid_bank_skips_calibration_and_distinguishability():
 
 def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_path):
     """Banks whose paths are pure noise but whose rise durations shrink with omega: only the
-    NPE given the duration recovers omega; banks without durations skip that method."""
+    methods given the duration recover omega; banks without durations skip them."""
     from comtraj import SimulationBank, load_bank
 
     rng = np.random.default_rng(0)
@@ -73,12 +74,14 @@ def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_pa
 
     train = bank(rng.uniform(0, 1, 1500))
     test = bank(np.repeat([0.1, 0.5, 0.9], 30))
-    cfg = replace(PRESETS["smoke"], methods=("npe", "npe_time"))
+    cfg = replace(PRESETS["smoke"], methods=("tm", "dann", "npe", "tm_time", "dann_time",
+                                             "npe_time"), dann=DANNConfig(n_steps=800, hidden=32))
     res = run_recovery(train, test, cfg).summary()
-    assert res["npe_time"]["r2"] > 0.8 and res["npe"]["r2"] < 0.3
+    for method in ("tm", "dann", "npe"):
+        assert res[f"{method}_time"]["r2"] > 0.8 and res[method]["r2"] < 0.3, method
     saved = load_bank(train.save(tmp_path / "b.npz"))
     np.testing.assert_array_equal(saved.duration, train.duration)
     assert train.with_duration_feature().n_points == 61
     plain = run_recovery(synthetic_bank(rng.uniform(0, 1, 300), seed=1),
                          synthetic_bank(np.repeat([0.2, 0.8], 10), seed=2), cfg)
-    assert list(plain.estimates) == ["npe"]
+    assert list(plain.estimates) == ["tm", "dann", "npe"]

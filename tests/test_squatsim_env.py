@@ -167,3 +167,57 @@ def test_time_limit_terminates_with_fail_reward():
     if info["termination_reason"] == "time_limit":
         assert reward < -100 and not trunc
     assert term and info["time"] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("kwargs, error, message", [
+    (dict(perturbation_gain=float("nan")), ValueError, "perturbation_gain must be finite"),
+    (dict(body="tall"), TypeError, "body must be a squatsim.body.BodyModel"),
+    (dict(omega=2.0), ValueError, "omega must be a number in [0, 1]"),
+    (dict(omega_range=(0.5, 0.2)), ValueError, "omega_range must satisfy"),
+    (dict(reward="x"), ValueError, "reward must be one of"),
+    (dict(support="x"), ValueError, "support must be one of"),
+    (dict(support="foot", friction=-1.0), ValueError, "friction must be positive"),
+    (dict(time_limit=-1.0), ValueError, "time_limit must be positive"),
+    (dict(effort_power=3.0), ValueError, "effort_power must be 1 or 2"),
+    (dict(frame_skip=0), ValueError, "frame_skip must be >= 1"),
+    (dict(reset_noise_scale=float("nan")), ValueError, "reset_noise_scale must be >= 0"),
+    (dict(render_mode="human"), ValueError, "render_mode must be None or 'rgb_array'"),
+])
+def test_bad_constructor_arguments_are_one_clear_error(kwargs, error, message):
+    with pytest.raises(error) as info:
+        SquatToStandEnv(**kwargs)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("action", [np.array([np.nan, 0.0, 0.0]), np.array([0.0, np.inf, 0.0]),
+                                    np.zeros(2), np.zeros((1, 3))])
+def test_a_bad_action_is_an_error_not_passed_on(action):
+    env = SquatToStandEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be 3 finite numbers"):
+        env.step(action)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script, args, message", [
+    ("simulate.py", ["--omega", "2"], "omega must be a number in [0, 1]"),
+    ("simulate.py", ["--perturbation-gain", "nan"], "perturbation_gain must be finite"),
+    ("simulate.py", ["--episodes", "0"], "n_episodes must be >= 1"),
+    ("simulate.py", ["--policy", "nosuch.zip"], "nosuch.zip: policy file not found"),
+    ("make_bank.py", ["--templates", "x", "--prior", "0", "--out", "b.npz"], "--prior"),
+    ("optimal_bank.py", ["--n", "0", "--out", "b"], "--n must be >= 1"),
+    ("optimal_bank.py", ["--shard", "3/2", "--out", "b"], "--shard: need 0 <= I < N"),
+    ("optimal_templates.py", ["--omegas", "0,2", "--out", "t"], "--omegas"),
+])
+def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, script, args, message):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, str(root / "scripts" / script), *args],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert "error:" in last and message in last
+    assert list(tmp_path.iterdir()) == []  # nothing written before the error

@@ -136,7 +136,7 @@ def test_nonfinite_state_is_a_flagged_failure_and_no_nan_leaves(bad):
     env = SquatToStandEnv(omega=0.5)
     env.reset(seed=0)
     env.batch.sim.qvel[0, 1] = bad
-    obs, reward, terminated, truncated, info = env.step(np.array([np.nan, 0, 0]))
+    obs, reward, terminated, truncated, info = env.step(np.zeros(3))
     assert terminated and not truncated
     assert info["nonfinite"] and info["termination_reason"] == "nonfinite"
     assert np.all(np.isfinite(obs)) and np.isfinite(reward)

@@ -52,3 +52,24 @@ def test_optimal_templates_option_errors(tmp_path, args, message):
     last = proc.stderr.strip().splitlines()[-1]  # argparse: usage, then the one-line error
     assert last.startswith("optimal_templates.py: error:") and message in last
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_optimal_bank_resumes_and_records_path_and_rise_duration(tmp_path):
+    from comtraj import load_bank
+    from squatsim.reference import bank_from_solutions, solve_bank
+
+    out = tmp_path / "bank"
+    lines: list[str] = []
+    solve_bank(out, 2, seed=5, log=lines.append)  # omegas 0.805 and 0.774
+    assert len(lines) == 2 and all("success" in line for line in lines)
+    lines.clear()
+    solve_bank(out, 2, seed=5, log=lines.append)
+    assert lines == []  # both on disk: nothing solved again
+    bank = bank_from_solutions(out, rate=100.0, noise=0.002, seed=0)
+    assert len(bank) == 2 and bank.X.shape == (2, 60)
+    np.testing.assert_allclose(sorted(bank.omega), [0.774, 0.805], atol=1e-3)
+    # the optimum rises in about 2 s at these omegas; the 5-95 % rule gives a bit less
+    assert np.all((bank.duration > 1.0) & (bank.duration < 2.1))
+    bank.save(tmp_path / "b.npz")
+    assert load_bank(tmp_path / "b.npz").meta["observation"]["rate_hz"] == 100.0

@@ -115,3 +115,17 @@ def test_analysis_figures_csv_and_spearman_validation(tmp_path, trend, passes):
     s0 = result["summary"][0]
     assert s0.n_trials == 2 and s0.area_sem >= 0
     assert s0.torque_mean == pytest.approx(3 * abs(100 + trend * 200) * 49 * 0.02, rel=0.1)
+
+
+def test_close_omegas_get_their_own_policy_folder_and_seed():
+    """0.121 and 0.124 once shared a policy folder and a seed (both rounded to 0.12)."""
+    from comtraj import unit_dir
+    from squatsim.templates import plan_units, policy_dir
+
+    a, b = plan_units([0.121, 0.124], 1, base_seed=0)
+    assert a.seed != b.seed
+    assert policy_dir(Path("r"), a) != policy_dir(Path("r"), b)
+    assert policy_dir(Path("r"), a).parent.name == unit_dir("r", 0.121, 1).parent.name
+    grid = plan_units([0.0, 0.3], 2, base_seed=7)
+    assert [u.seed for u in grid] == [8, 9, 30_008, 30_009]  # the grid keeps its seeds
+    assert policy_dir(Path("r"), grid[2]).parent.name == "omega_0.30"

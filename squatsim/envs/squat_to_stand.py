@@ -113,6 +113,10 @@ class SquatToStandEnv(gym.Env):
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if not isinstance(body, BodyModel):
+            raise TypeError(f"body must be a squatsim.body.BodyModel (e.g. "
+                            f"BodyModel.from_anthropometry(1.75, 75.0)), got "
+                            f"{type(body).__name__}")
         self.task_config = TaskConfig(
             omega=omega, success_reward=success_reward, fail_base=fail_base,
             fail_height=fail_height, fail_abs_height=fail_abs_height, com_x_scale=com_x_scale,
@@ -157,7 +161,11 @@ class SquatToStandEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._done:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        reward, code, info = self.batch.step(np.asarray(action)[None])
+        a = np.asarray(action, dtype=float)
+        if a.shape != (3,) or not np.isfinite(a).all():
+            raise ValueError(f"action must be 3 finite numbers (normalised MTP, knee, hip "
+                             f"torques), got {action!r}")
+        reward, code, info = self.batch.step(a[None])
         terminated = bool(code[0] != RUNNING)
         self._done = terminated
         step_info = SquatBatch.infos(info, code, [0])[0]
