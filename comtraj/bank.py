@@ -145,6 +145,34 @@ class SimulationBank:
                 "group": "index of the (omega, trial) unit"}
         return cls(om, X, idx, meta)
 
+    @classmethod
+    def from_csv(cls, files: list[str | Path], truth: dict[str, float],
+                 n_points: int = 60) -> SimulationBank:
+        """A bank of recorded trials whose omega is known (``truth``: subject -> omega, e.g. the
+        demo subjects' ``truth.csv``): each trial's path and rise duration by the rules used
+        for simulations; ``group`` = the subject's index, so a subject's trials stay together."""
+        from comtraj.csvio import read_csv
+        from comtraj.preprocess import resample_x_of_y
+        from comtraj.timing import rise_duration
+
+        om, X, g, d, names = [], [], [], [], []
+        for f in files:
+            for t in read_csv(f):
+                if t.subject not in truth:
+                    raise DatasetError(f"{f}: field subject: {t.subject!r} has no true omega")
+                if t.subject not in names:
+                    names.append(t.subject)
+                om.append(truth[t.subject])
+                X.append(resample_x_of_y(t, n_points))
+                d.append(rise_duration(t.time, t.com_y))
+                g.append(names.index(t.subject))
+        if not om:
+            raise DatasetError(f"{list(map(str, files))}: no trials")
+        meta = {"source": "recorded trials", "files": [str(f) for f in files],
+                "subjects": names, "group": "index of the subject in 'subjects'",
+                "synthetic": False}
+        return cls(np.array(om), np.array(X), np.array(g, dtype=np.int64), meta, np.array(d))
+
     def save(self, path: str | Path) -> Path:
         """Write ``path`` (.npz arrays) and ``path.json`` (format, version, meta), atomically."""
         path = Path(path)

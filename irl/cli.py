@@ -126,7 +126,8 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
 
 def recovery_main(argv: Sequence[str] | None = None) -> int:
     """Parameter recovery: every method on simulations at omegas off the training grid."""
-    from comtraj import DatasetError, load_bank
+    from comtraj import DatasetError, TrajectoryError, load_bank
+    from irl.human import FatalError
     from irl.recovery import PRESETS, run_recovery, summary_table, write_recovery_outputs
     from irl.synthetic import synthetic_bank
 
@@ -134,6 +135,9 @@ def recovery_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--train-bank", type=Path, default=None, help="SimulationBank to fit on")
     p.add_argument("--test-bank", type=Path, default=None,
                    help="SimulationBank at omegas not on the training grid")
+    p.add_argument("--test-subjects", type=Path, default=None,
+                   help="instead of --test-bank: a folder of subject CSVs with truth.csv "
+                        "(subject, omega), e.g. from make_demo_subjects.py")
     p.add_argument("--synthetic", action="store_true",
                    help="make both banks with irl.synthetic instead (no simulator needed)")
     p.add_argument("--out", type=Path, required=True)
@@ -153,9 +157,11 @@ def recovery_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--n-per-omega", type=int, default=30,
                    help="--synthetic: test trajectories per test omega")
     a = p.parse_args(argv)
-    if a.synthetic == (a.train_bank is not None or a.test_bank is not None) or (
-            not a.synthetic and (a.train_bank is None or a.test_bank is None)):
-        p.error("give --train-bank and --test-bank, or --synthetic")
+    has_test = a.test_bank is not None or a.test_subjects is not None
+    if a.synthetic == (a.train_bank is not None or has_test) or (
+            not a.synthetic and (a.train_bank is None or not has_test)) or (
+            a.test_bank is not None and a.test_subjects is not None):
+        p.error("give --train-bank and --test-bank (or --test-subjects), or --synthetic")
     try:
         cfg = replace(PRESETS[a.preset], seed=a.seed, holdout=a.holdout,
                       methods=tuple(m.strip() for m in a.methods.split(",") if m.strip()))
@@ -167,18 +173,30 @@ def recovery_main(argv: Sequence[str] | None = None) -> int:
             a.out.mkdir(parents=True, exist_ok=True)
             train.save(a.out / "train_bank.npz")
             test.save(a.out / "test_bank.npz")
+        elif a.test_subjects is not None:
+            from comtraj import SimulationBank
+            from irl.human import read_truth
+
+            train = load_bank(a.train_bank)
+            if not (a.test_subjects / "truth.csv").is_file():
+                raise DatasetError(f"{a.test_subjects}: truth.csv not found (subject, omega of "
+                                   f"every subject)")
+            files = sorted(p for p in a.test_subjects.glob("*.csv") if p.name != "truth.csv")
+            test = SimulationBank.from_csv(files, read_truth(a.test_subjects / "truth.csv"),
+                                           train.n_points)
         else:
             train, test = load_bank(a.train_bank), load_bank(a.test_bank)
         if train.synthetic or test.synthetic:
             print("*** SYNTHETIC banks (irl.synthetic): results demonstrate the code only ***")
         t0 = time.perf_counter()
         result = run_recovery(train, test, cfg, log=lambda s: print(s, flush=True))
-    except (DatasetError, ValueError) as exc:
+    except (DatasetError, ValueError, TrajectoryError, FatalError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     result.wall_s["total"] = time.perf_counter() - t0
     result.banks_meta.update(train_path=str(a.train_bank or a.out / "train_bank.npz"),
-                             test_path=str(a.test_bank or a.out / "test_bank.npz"),
+                             test_path=str(a.test_bank or a.test_subjects
+                                           or a.out / "test_bank.npz"),
                              argv=list(sys.argv[1:] if argv is None else argv))
     paths = write_recovery_outputs(result, a.out)
     print(summary_table(result))

@@ -45,7 +45,7 @@ def test_synthetic_recovery_end_to_end(tmp_path, capsys):
 def test_script_usage_errors(tmp_path):
     p = subprocess.run([sys.executable, "scripts/recovery.py", "--out", str(tmp_path)],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2 and "--train-bank and --test-bank, or --synthetic" in p.stderr
+    assert p.returncode == 2 and "--train-bank and --test-bank (or --test-subjects)" in p.stderr
     assert recovery_main(["--train-bank", str(tmp_path / "no.npz"), "--test-bank",
                           str(tmp_path / "no.npz"), "--out", str(tmp_path)]) == 2
 
@@ -85,3 +85,25 @@ def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_pa
     plain = run_recovery(synthetic_bank(rng.uniform(0, 1, 300), seed=1),
                          synthetic_bank(np.repeat([0.2, 0.8], 10), seed=2), cfg)
     assert list(plain.estimates) == ["tm", "dann", "npe"]
+
+
+def test_recovery_on_subject_csvs_with_known_omegas(tmp_path, capsys):
+    from comtraj import SimulationBank
+    from irl.synthetic import write_synthetic_subjects
+
+    train = synthetic_bank(np.random.default_rng(0).uniform(0, 1, 400), seed=1)
+    train.save(tmp_path / "train.npz")
+    write_synthetic_subjects(tmp_path / "subj", {"s_low": 0.1, "s_high": 0.9}, n_trials=3)
+    rc = recovery_main(["--train-bank", str(tmp_path / "train.npz"), "--test-subjects",
+                        str(tmp_path / "subj"), "--methods", "tm", "--preset", "smoke",
+                        "--out", str(tmp_path / "rec")])
+    assert rc == 0
+    rows = list(csv.DictReader((tmp_path / "rec" / "recovery_per_omega.csv").open()))
+    est = {float(r["omega_true"]): float(r["mean_estimate"]) for r in rows}
+    assert set(est) == {0.1, 0.9} and est[0.1] < est[0.9]
+    test = SimulationBank.from_csv(sorted((tmp_path / "subj").glob("s_*.csv")),
+                                   {"s_low": 0.1, "s_high": 0.9})
+    assert len(test) == 6 and test.duration is not None and set(test.group) == {0, 1}
+    rc = recovery_main(["--train-bank", str(tmp_path / "train.npz"), "--test-subjects",
+                        str(tmp_path / "nowhere"), "--out", str(tmp_path / "x")])
+    assert rc == 2 and "truth.csv" in capsys.readouterr().err
