@@ -1,5 +1,9 @@
-"""Entry points of ``scripts/evaluate_irl.py``, ``scripts/evaluate_human.py`` and
-``scripts/bench_irl.py`` (the scripts only call these)."""
+"""Entry points of ``squatsim irl``, ``squatsim human``, ``squatsim recovery`` and
+``squatsim bench irl`` (and of ``scripts/evaluate_irl.py``, ``scripts/evaluate_human.py``,
+``scripts/recovery.py`` and ``scripts/bench_irl.py``, which only call these).
+
+``evaluate_irl`` and ``evaluate_human`` are the first two as functions of keyword arguments
+(what ``squatsim demo`` calls)."""
 
 from __future__ import annotations
 
@@ -13,15 +17,19 @@ from pathlib import Path
 import numpy as np
 
 
-def evaluate_irl_main(argv: Sequence[str] | None = None) -> int:
-    """IRL-TM + CNMP + IRL-DANN study and comparison on a template dataset."""
-    from comtraj import DatasetError, load_dataset
-    from irl._torch import single_thread
-    from irl.data import IRLData
-    from irl.report import summary_table, write_study_outputs
-    from irl.study import PRESETS, preset, run_study, train_final_dann
+def _parser(prog: str | None, function, example: str) -> argparse.ArgumentParser:
+    """The parser of a command: its docstring's first line, then an example."""
+    return argparse.ArgumentParser(prog=prog, description=function.__doc__.splitlines()[0],
+                                   epilog=f"Example: {example}",
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
 
-    p = argparse.ArgumentParser(description=__doc__ and evaluate_irl_main.__doc__)
+
+def evaluate_irl_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """IRL-TM + CNMP + IRL-DANN study and comparison on a template dataset."""
+    from irl.study import PRESETS
+
+    p = _parser(prog, evaluate_irl_main,
+                "squatsim irl --templates data/templates-quick --out runs/irl --workers 2")
     p.add_argument("--templates", type=Path, required=True, help="template dataset directory")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
@@ -36,45 +44,62 @@ def evaluate_irl_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-final-model", action="store_true",
                    help="skip training the final IRL-DANN on all data (out/irl_dann.pt)")
     a = p.parse_args(argv)
+    return evaluate_irl(a.templates, a.out, preset_name=a.preset, repetitions=a.repetitions,
+                        K=a.K, seed=a.seed, workers=a.workers, level=a.level,
+                        final_model=not a.no_final_model)
+
+
+def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "fast",
+                 repetitions: int | None = None, K: Sequence[int] | None = None, seed: int = 0,
+                 workers: int = 1, level: str = "trial", final_model: bool = True) -> int:
+    """``squatsim irl`` as a function: the study on ``templates``, its outputs in ``out``, the
+    summary printed; returns the exit status (2: the dataset cannot be read)."""
+    templates, out = Path(templates), Path(out)
+    from comtraj import DatasetError, load_dataset
+    from irl._torch import single_thread
+    from irl.data import IRLData
+    from irl.report import summary_table, write_study_outputs
+    from irl.study import preset, run_study, train_final_dann
+
     single_thread()
     try:
-        ds = load_dataset(a.templates)
-        data = IRLData.from_dataset(ds, a.level)
+        ds = load_dataset(templates)
+        data = IRLData.from_dataset(ds, level)
     except (DatasetError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    cfg = preset(a.preset, repetitions=a.repetitions, seed=a.seed,
-                 K_grid=tuple(a.K) if a.K else None, level=a.level)
+    cfg = preset(preset_name, repetitions=repetitions, seed=seed,
+                 K_grid=tuple(K) if K else None, level=level)
     synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
     if synthetic:
         print("*** SYNTHETIC template data (irl.synthetic): results demonstrate the code only ***")
-    print(f"{len(data)} trajectories, {data.omegas.size} omegas, preset {a.preset}: "
+    print(f"{len(data)} trajectories, {data.omegas.size} omegas, preset {preset_name}: "
           f"{cfg.repetitions} repetitions, K in {list(cfg.K_grid)}")
     t0 = time.perf_counter()
-    result = run_study(data, cfg, workers=a.workers, progress=lambda s: print(s, flush=True))
-    extra = {"templates": str(a.templates), "preset": a.preset,
+    result = run_study(data, cfg, workers=workers, progress=lambda s: print(s, flush=True))
+    extra = {"templates": str(templates), "preset": preset_name,
              "study_wall_s": time.perf_counter() - t0,
              "template_manifest_config": ds.manifest.get("config", {}),
              "excluded_units": [(u.omega, u.trial) for u in ds.excluded_units]}
-    if not a.no_final_model:
-        model = train_final_dann(data, cfg, result.best_K, seed=a.seed)
-        model.info.update({"templates": str(a.templates), "synthetic": synthetic})
-        extra["final_model"] = str(model.save(a.out / "irl_dann.pt"))
-    m = write_study_outputs(result, a.out, synthetic=synthetic, extra=extra,
+    if final_model:
+        model = train_final_dann(data, cfg, result.best_K, seed=seed)
+        model.info.update({"templates": str(templates), "synthetic": synthetic})
+        extra["final_model"] = str(model.save(out / "irl_dann.pt"))
+    m = write_study_outputs(result, out, synthetic=synthetic, extra=extra,
                             templates=ds.templates(return_std=True))
     print(summary_table(m, synthetic=synthetic))
-    print(f"\nwrote {a.out}/metrics.json, predictions.csv and {len(m['figures'])} figures"
+    print(f"\nwrote {out}/metrics.json, predictions.csv and {len(m['figures'])} figures"
           + (f"; model {extra['final_model']}" if "final_model" in extra else ""))
     return 0
 
 
-def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
+def evaluate_human_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """Estimate omega per trial and per subject from COM CSV files."""
-    from irl._torch import single_thread
-    from irl.human import FatalError, evaluate_subjects, read_truth
-    from irl.study import PRESETS, preset
+    from irl.study import PRESETS
 
-    p = argparse.ArgumentParser(description=evaluate_human_main.__doc__)
+    p = _parser(prog, evaluate_human_main,
+                "squatsim human data/demo-subjects/*.csv --templates data/templates-quick "
+                "--model runs/irl/irl_dann.pt --out runs/subjects")
     p.add_argument("files", nargs="+", type=Path, help="subject CSV files")
     p.add_argument("--templates", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
@@ -102,17 +127,35 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
                    help="give every method the trial's rise duration too (5-95 %% of the rise); "
                         "needs a --bank with durations, e.g. from scripts/optimal_bank.py")
     a = p.parse_args(argv)
-    single_thread()
     if not 0 < a.alpha < 1:
         p.error(f"--alpha must be in (0, 1), got {a.alpha}")
     methods = [m.strip() for m in a.methods.split(",") if m.strip()]
+    return evaluate_human(a.files, a.templates, a.out, model=a.model, methods=methods,
+                          units=a.units, forward_sign=a.forward_sign, truth=a.truth,
+                          augment=a.augment, preset_name=a.preset, seed=a.seed, bank=a.bank,
+                          npe=a.npe, alpha=a.alpha, timing=a.timing)
+
+
+def evaluate_human(files: Sequence[Path], templates: Path, out: Path, *,
+                   model: Path | None = None, methods: Sequence[str] = ("tm", "dann"),
+                   units: str = "m", forward_sign: int = 1, truth: Path | None = None,
+                   augment: int = 100, preset_name: str = "fast", seed: int = 0,
+                   bank: Path | None = None, npe: Path | None = None, alpha: float = 0.01,
+                   timing: bool = False) -> int:
+    """``squatsim human`` as a function: omega of the subjects in ``files``, the outputs in
+    ``out``, a summary printed; returns the command's exit status."""
+    from irl._torch import single_thread
+    from irl.human import FatalError, evaluate_subjects, read_truth
+    from irl.study import preset
+
+    single_thread()
     try:
-        truth = read_truth(a.truth) if a.truth else None
+        known = read_truth(truth) if truth else None
         res = evaluate_subjects(
-            a.files, a.templates, a.out, model_path=a.model, methods=methods, units=a.units,
-            forward_sign=a.forward_sign, truth=truth, augment_K=a.augment,
-            config=preset(a.preset), seed=a.seed, bank_path=a.bank, npe_path=a.npe,
-            alpha=a.alpha, timing=a.timing,
+            [Path(f) for f in files], Path(templates), Path(out), model_path=model,
+            methods=list(methods), units=units, forward_sign=forward_sign, truth=known,
+            augment_K=augment, config=preset(preset_name), seed=seed, bank_path=bank,
+            npe_path=npe, alpha=alpha, timing=timing,
         )
     except FatalError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -124,14 +167,16 @@ def evaluate_human_main(argv: Sequence[str] | None = None) -> int:
     return res.exit_code
 
 
-def recovery_main(argv: Sequence[str] | None = None) -> int:
+def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """Parameter recovery: every method on simulations at omegas off the training grid."""
     from comtraj import DatasetError, TrajectoryError, load_bank
     from irl.human import FatalError
     from irl.recovery import PRESETS, run_recovery, summary_table, write_recovery_outputs
     from irl.synthetic import synthetic_bank
 
-    p = argparse.ArgumentParser(description=recovery_main.__doc__)
+    p = _parser(prog, recovery_main,
+                "squatsim recovery --train-bank runs/optimal-bank/train/bank.npz "
+                "--test-bank runs/optimal-bank/test/bank.npz --out runs/recovery")
     p.add_argument("--train-bank", type=Path, default=None, help="SimulationBank to fit on")
     p.add_argument("--test-bank", type=Path, default=None,
                    help="SimulationBank at omegas not on the training grid")
@@ -204,7 +249,7 @@ def recovery_main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def bench_main(argv: Sequence[str] | None = None) -> int:
+def bench_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """Wall times: IRL-TM on 10,000 trajectories, one IRL-DANN repetition, one CNMP."""
     import tempfile
 
@@ -216,7 +261,7 @@ def bench_main(argv: Sequence[str] | None = None) -> int:
     from irl.synthetic import make_synthetic_dataset
     from irl.tm import TemplateMatcher
 
-    p = argparse.ArgumentParser(description=bench_main.__doc__)
+    p = _parser(prog, bench_main, "squatsim bench irl --n 10000")
     p.add_argument("--templates", type=Path, default=None,
                    help="template dataset (default: a SYNTHETIC one, 11 omegas x 20 trials)")
     p.add_argument("--n", type=int, default=10_000)

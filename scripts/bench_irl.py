@@ -1,5 +1,7 @@
-"""Thin wrapper: see `irl.cli.bench_main` (`python scripts/bench_irl.py --help`)."""
+"""Thin shim of ``squatsim bench irl``: the same options and output (see ``--help``).
 
+The implementation is ``irl.cli.bench_main``.
+"""
 
 from irl.cli import bench_main
 

@@ -1,19 +1,9 @@
-"""Benchmark the EPD Pong: python scripts/bench_pong.py [--quick]."""
+"""Thin shim of ``squatsim bench pong``: the same options and output (see ``--help``).
 
-from __future__ import annotations
+The implementation is ``squatsim_cli.bench.pong``.
+"""
 
-import argparse
-import sys
-
-from pong.bench import run_benchmarks
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="shorter measurements")
-    run_benchmarks(quick=parser.parse_args(argv).quick)
-    return 0
-
+from squatsim_cli.bench import pong as main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

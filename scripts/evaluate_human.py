@@ -1,5 +1,7 @@
-"""Thin wrapper: see `irl.cli.evaluate_human_main` (`python scripts/evaluate_human.py --help`)."""
+"""Thin shim of ``squatsim human``: the same options and output (see ``--help``).
 
+The implementation is ``irl.cli.evaluate_human_main``.
+"""
 
 from irl.cli import evaluate_human_main
 

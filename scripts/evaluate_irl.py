@@ -1,5 +1,7 @@
-"""Thin wrapper: see `irl.cli.evaluate_irl_main` (`python scripts/evaluate_irl.py --help`)."""
+"""Thin shim of ``squatsim irl``: the same options and output (see ``--help``).
 
+The implementation is ``irl.cli.evaluate_irl_main``.
+"""
 
 from irl.cli import evaluate_irl_main
 

@@ -1,33 +1,9 @@
-"""Write the MJCF of the reference body (or of a body you describe) from the body dataclass."""
+"""Thin shim of ``squatsim export-model``: the same options and output (see ``--help``).
 
-from __future__ import annotations
+The implementation is ``squatsim_cli.rollouts.export_model``.
+"""
 
-import argparse
-from pathlib import Path
-
-from squatsim.body import BodyModel
-from squatsim.model import build_spec, reference_xml, reference_xml_path
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--height", type=float, help="stature in m (default: reference body)")
-    parser.add_argument("--mass", type=float, help="body mass in kg")
-    parser.add_argument("--sex", choices=["male", "female"], default="male")
-    parser.add_argument("--out", type=Path, default=None, help="output file (default models/)")
-    args = parser.parse_args(argv)
-    if args.height is None and args.mass is None:
-        xml, out = reference_xml(), args.out or reference_xml_path()
-    else:
-        body = BodyModel.from_anthropometry(args.height or 1.75, args.mass or 75.0, args.sex)
-        spec = build_spec(body)
-        spec.compile()
-        xml, out = spec.to_xml(), args.out or Path("squat_to_stand_custom.xml")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(xml)
-    print(f"wrote {out}")
-    return 0
-
+from squatsim_cli.rollouts import export_model as main
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -1,5 +1,7 @@
-"""Thin wrapper: see `irl.cli.recovery_main` (`python scripts/recovery.py --help`)."""
+"""Thin shim of ``squatsim recovery``: the same options and output (see ``--help``).
 
+The implementation is ``irl.cli.recovery_main``.
+"""
 
 from irl.cli import recovery_main
 

@@ -1,0 +1,332 @@
+"""Speed measurements, each against its baseline or target: ``bench env``, ``bench training``,
+``bench optimal``, ``bench pong`` (``bench irl`` is ``irl.cli.bench_main``)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from squatsim_cli import options
+
+ENV = """\
+Speed of the simulator (raw mj_step, single env, vector env) and of rendering.
+
+The simulator side by side: raw mj_step, the single env, and the batched vector env; then the
+cost of rendering, as frames/s at 480x480.
+
+Raw physics = ``mj_step`` on the same single-body model with the same frame skip, no Python per
+substep and no perturbation; the target is vector env >= 50 % of it per env step.
+
+Rendering: the env's plain ``render()`` (MuJoCo's scene from the model's camera, no decoration)
+is the baseline; against it the rollout renderer of ``squatsim.render`` without and with the
+overlay, two panels side by side (per picture), and the same plus H.264 encoding. The frames
+replay a rise from the squat to standing with a push, so the COM trail grows as in an episode.
+Example: squatsim bench env --steps 20000 --n-envs 64 256
+"""
+
+
+def _rate(fn, n_steps: int, repeats: int = 3) -> float:
+    best = 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = max(best, n_steps / (time.perf_counter() - t0))
+    return best
+
+
+def env(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim bench env`` (``scripts/bench_env.py``)."""
+    parser = options.parser(prog, ENV)
+    parser.add_argument("--steps", type=int, default=20000, help="env steps per measurement")
+    parser.add_argument("--frame-skip", type=int, default=10)
+    parser.add_argument("--n-envs", type=int, nargs="+", default=[64, 256])
+    parser.add_argument("--render-frames", type=int, default=100,
+                        help="frames per rendering measurement (0: skip rendering)")
+    parser.add_argument("--render-only", action="store_true", help="skip the physics rows")
+    parser.add_argument("--baseline-xml", default=None,
+                        help="also time a plain render of this MJCF, e.g. the model before the "
+                             "rollout renderer: git show 7f651ba:models/squat_to_stand.xml")
+    args = parser.parse_args(argv)
+    if args.render_frames < 0:
+        parser.error("--render-frames: must be >= 0")
+    if not args.render_only:
+        _bench_physics(args)
+    if args.render_frames:
+        _bench_render(args.render_frames, baseline_xml=args.baseline_xml)
+    return 0
+
+
+def _bench_physics(args: argparse.Namespace) -> None:
+    """Env steps/s of raw MuJoCo, the single env and the vector env."""
+    import mujoco
+    import numpy as np
+
+    from squatsim.body import REFERENCE_BODY
+    from squatsim.envs.squat_to_stand import SquatToStandEnv
+    from squatsim.model import build_model, squat_pose
+    from squatsim.vec_env import make_vec_env
+
+    fs, n = args.frame_skip, args.steps
+    rng = np.random.default_rng(0)
+
+    model = build_model(REFERENCE_BODY)
+    data = mujoco.MjData(model)
+    q0 = squat_pose(REFERENCE_BODY, 2.0, 1.9)
+
+    def raw():
+        data.qpos[:] = q0
+        data.qvel[:] = 0
+        for k in range(n):
+            data.ctrl[:] = 0.3
+            mujoco.mj_step(model, data, nstep=fs)
+            if k % 50 == 0:
+                data.qpos[:] = q0
+                data.qvel[:] = 0
+
+    raw_rate = _rate(raw, n)
+    env = SquatToStandEnv(frame_skip=fs)
+    actions = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+
+    def single():
+        env.reset(seed=0)
+        for a in actions:
+            if env.step(a)[2]:
+                env.reset()
+
+    rows = [(f"raw mj_step (1 body, frame skip {fs})", raw_rate),
+            ("single env (gymnasium step)", _rate(single, n))]
+    for n_envs in args.n_envs:
+        for full_info in (True, False):
+            vec = make_vec_env(n_envs, seed=0, full_info=full_info, frame_skip=fs)
+            vec.reset()
+            iters = max(1, n // n_envs)
+            acts = rng.uniform(-1, 1, (iters, n_envs, 3))
+
+            def vector(vec=vec, acts=acts):
+                for a in acts:
+                    vec.step(a)
+
+            label = f"vector env, {n_envs} envs" + ("" if full_info else " (lean infos)")
+            rows.append((label, _rate(vector, iters * n_envs)))
+
+    print(f"{'what':48s} {'env steps/s':>12s} {'vs raw':>8s}")
+    for label, rate in rows:
+        print(f"{label:48s} {rate:12,.0f} {rate / raw_rate:8.2f}")
+    best_vec = max(rate for label, rate in rows if label.startswith("vector"))
+    verdict = "meets" if best_vec >= 0.5 * raw_rate else "misses"
+    print(f"target: vector env >= 0.50 x raw per env step -> {best_vec / raw_rate:.2f} ({verdict})")
+
+
+def _bench_render(n_frames: int, size: int = 480, baseline_xml: str | None = None) -> None:
+    """Frames/s of the plain render and of the rollout renderer, at ``size`` x ``size``."""
+    import tempfile
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+    import numpy as np
+
+    from squatsim.body import REFERENCE_BODY
+    from squatsim.envs.squat_to_stand import SquatToStandEnv
+    from squatsim.model import squat_pose
+    from squatsim.render import RolloutRenderer, side_by_side
+    from squatsim.rollout import write_mp4
+
+    q0 = squat_pose(REFERENCE_BODY, 2.0, 1.9)
+    poses = [q0 * (1 - k / (n_frames - 1)) for k in range(n_frames)]
+    pushes = -2500 * np.sin(np.linspace(0, np.pi, n_frames))
+    envs = [SquatToStandEnv(render_mode="rgb_array", width=size, height=size) for _ in range(2)]
+    for env in envs:
+        env.reset(seed=0)
+    sims = [env.batch.sim for env in envs]
+
+    def pose(k: int) -> None:
+        for sim in sims:
+            sim.qpos[0], sim.qvel[0] = poses[k], 0.0
+            sim.forward()
+            sim.perturbation[0] = pushes[k]
+
+    def plain():
+        for k in range(n_frames):
+            pose(k)
+            envs[0].render()
+
+    renderers = [RolloutRenderer(sim, width=size, height=size) for sim in sims]
+    bare = RolloutRenderer(sims[0], width=size, height=size, overlay=False)
+
+    def decorated(renderer=renderers[0]):
+        renderer.reset()
+        for k in range(n_frames):
+            pose(k)
+            renderer.frame(0.02 * k, 0.5, "A")
+
+    def pair():
+        for r in renderers:
+            r.reset()
+        for k in range(n_frames):
+            pose(k)
+            yield side_by_side([r.frame(0.02 * k, 0.5, "A") for r in renderers])
+
+    def consume(pictures) -> None:
+        for _ in pictures:
+            pass
+
+    tmp = Path(tempfile.mkdtemp())
+    rows = [("env.render() (plain render of this model)", _rate(plain, n_frames, 2))]
+    if baseline_xml:
+        old = mujoco.MjModel.from_xml_path(baseline_xml)
+        data = mujoco.MjData(old)
+        with mujoco.Renderer(old, height=size, width=size) as renderer:
+            def old_plain():
+                for k in range(n_frames):
+                    data.qpos[:3] = poses[k]
+                    mujoco.mj_forward(old, data)  # lights too: mj_kinematics alone leaves them off
+                    renderer.update_scene(data, camera="side")
+                    renderer.render()
+
+            rows.insert(0, (f"plain render of {Path(baseline_xml).name}",
+                            _rate(old_plain, n_frames, 2)))
+    rows += [
+        ("rollout renderer, no overlay", _rate(lambda: decorated(bare), n_frames, 2)),
+        ("rollout renderer + overlay", _rate(decorated, n_frames, 2)),
+        ("2 panels side by side (pictures/s)", _rate(lambda: consume(pair()), n_frames, 2)),
+        ("2 panels + H.264 MP4 (pictures/s)",
+         _rate(lambda: write_mp4(pair(), tmp / "b.mp4", 50), n_frames, 2)),
+    ]
+    for r in (*renderers, bare):
+        r.close()
+    for env in envs:
+        env.close()
+    base = rows[0][1]  # the first row is the baseline
+    print(f"\nrendering at {size}x{size} ({n_frames} frames, best of 2; baseline: first row)")
+    print(f"{'what':48s} {'frames/s':>12s} {'vs base':>8s}")
+    for label, rate in rows:
+        print(f"{label:48s} {rate:12.1f} {rate / base:8.2f}")
+
+
+
+TRAINING = """\
+Training throughput: this project's PPO solver vs SB3's defaults, one run each.
+
+Same env and step budget. Baseline: ``PPO("MlpPolicy", DummyVecEnv([one SquatToStandEnv]))``
+with SB3 defaults. Both are evaluated on the same full-squat episodes (deterministic and
+stochastic policy).
+Example: squatsim bench training --steps 500000 --omega 0.5
+"""
+
+
+def training(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim bench training`` (``scripts/bench_training.py``)."""
+    parser = options.parser(prog, TRAINING)
+    parser.add_argument("--steps", type=int, default=500_000)
+    parser.add_argument("--omega", type=float, default=0.5)
+    options.add_seed(parser)
+    parser.add_argument("--eval-episodes", type=int, default=50)
+    args = parser.parse_args(argv)
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from squatsim.envs.squat_to_stand import SquatToStandEnv
+    from squatsim.solver import SolverConfig, evaluate_policy, train_policy
+
+    torch.set_num_threads(1)
+
+    def success(model) -> tuple[float, float]:
+        rates = []
+        for det in (True, False):
+            eps = evaluate_policy(model, args.omega, args.eval_episodes, seed=777,
+                                  deterministic=det)
+            rates.append(float(np.mean([e.success for e in eps])))
+        return rates[0], rates[1]
+
+    t0 = time.perf_counter()
+    ours, result = train_policy(args.omega, args.seed, SolverConfig(total_steps=args.steps))
+    ours_time = time.perf_counter() - t0
+    ours_rate = result.steps / ours_time
+
+    env = DummyVecEnv([lambda: SquatToStandEnv(omega=args.omega)])
+    base = PPO("MlpPolicy", env, seed=args.seed, device="cpu", verbose=0)
+    t0 = time.perf_counter()
+    base.learn(args.steps)
+    base_time = time.perf_counter() - t0
+    base_rate = args.steps / base_time
+
+    s_ours, s_base = success(ours), success(base)
+    print(f"{'solver':32s} {'steps':>9s} {'wall s':>8s} {'steps/s':>9s} {'success det/stoch':>18s}")
+    print(f"{'this project (batched, PPO)':32s} {result.steps:9d} {ours_time:8.1f} "
+          f"{ours_rate:9.0f} {s_ours[0]:8.2f} / {s_ours[1]:.2f}")
+    print(f"{'SB3 defaults (1 env)':32s} {args.steps:9d} {base_time:8.1f} {base_rate:9.0f} "
+          f"{s_base[0]:8.2f} / {s_base[1]:.2f}")
+    ratio = ours_rate / base_rate
+    ok = ratio >= 5 and max(s_ours) >= max(s_base)
+    print(f"throughput ratio {ratio:.1f}x (target >= 5x with no loss of success): "
+          f"{'met' if ok else 'not met'}")
+    return 0
+
+
+OPTIMAL = """\
+Speed of the reference optimal-control solver on one core, against its targets.
+
+Prints the wall time of one optimal solution from a cold start (the step-count search
+included), of the 11-omega grid solved in sequence (each warm-started from the last), and the
+ratio to the targets (10 s and 2 min). Every solution is replayed in the simulator, so the
+printout also says whether each one stands up and how far its replayed return is from the
+solver's.
+
+Example: squatsim bench optimal --omega 0.5
+"""
+
+
+def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim bench optimal`` (``scripts/bench_optimal.py``)."""
+    parser = options.parser(prog, OPTIMAL)
+    parser.add_argument("--omega", type=float, default=0.5, help="omega of the single solve")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from squatsim.optimal import OptimalConfig, OptimalSolver, replay
+    from squatsim.reference import GRID
+    from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
+
+    task, config = TaskConfig(**WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
+    t0 = time.perf_counter()
+    sol = OptimalSolver(task=task, config=config).solve(args.omega)
+    single = time.perf_counter() - t0
+    print(f"one solution (omega {args.omega}, cold start): {single:6.1f} s   target 10 s   "
+          f"ratio {single / 10:.2f}x  ({sol.steps} steps, {sol.status})")
+
+    solver = OptimalSolver(task=task, config=config)
+    t0 = time.perf_counter()
+    worst = 0.0
+    for omega in GRID:
+        s = solver.solve(omega)
+        rep = replay(s, task=TaskConfig(omega=omega, **WELL_POSED_TASK), config=config)
+        worst = max(worst, abs(rep.episode_return - s.predicted_return))
+        print(f"  omega {omega:.1f}: {s.duration:.2f} s rise, return {s.predicted_return:.2f}, "
+              f"replay {rep.termination_reason}")
+    grid = time.perf_counter() - t0
+    print(f"11-omega grid (warm starts, replays included): {grid:6.1f} s   target 120 s   "
+          f"ratio {grid / 120:.2f}x; largest |replay - solver| return {worst:.3f}")
+    return 0
+
+
+PONG = """\
+Benchmark the EPD Pong: game steps/s, VecEnv and PPO training throughput.
+
+Each figure is printed beside its baseline, all on one thread (see pong/bench.py).
+Example: squatsim bench pong --quick
+"""
+
+
+def pong(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim bench pong`` (``scripts/bench_pong.py``)."""
+    parser = options.parser(prog, PONG)
+    parser.add_argument("--quick", action="store_true", help="shorter measurements")
+    quick = parser.parse_args(argv).quick
+    from pong.bench import run_benchmarks
+
+    run_benchmarks(quick=quick)
+    return 0

@@ -1,0 +1,305 @@
+"""Commands that make or read template datasets and banks: ``templates``, ``analyse``,
+``compare-solvers``, ``bank``, ``demo-subjects``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from squatsim_cli import options
+
+TEMPLATES = """\
+Generate template COM trajectories (thesis Algorithm 4): PPO per (omega, trial).
+
+Resumable: a re-run of the same command finishes what is missing. Progress with ETA on the
+terminal, a log in OUT/generate.log.
+Examples:
+  squatsim templates --preset smoke --out runs/templates-smoke
+  squatsim templates --preset quick --out runs/templates --workers 2
+  squatsim templates --preset quick --solver conditioned --out runs/cond
+  squatsim templates --preset thesis --backend ray --ray-address auto --out DIR
+"""
+
+
+def _omegas(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of numbers: {text!r}") from err
+
+
+def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim templates`` (``scripts/generate_templates.py``)."""
+    from squatsim.templates import PRESETS, SOLVERS, OptionError, generate_templates
+
+    parser = options.parser(prog, TEMPLATES)
+    parser.add_argument("--preset", default="quick", help=f"one of {', '.join(PRESETS)}")
+    parser.add_argument("--omegas", type=_omegas, help="e.g. 0.0,0.5,1.0 (default: preset's)")
+    parser.add_argument("--trials", type=int, help="trials per omega (default: preset's)")
+    parser.add_argument("--steps", type=int, help="PPO steps per training (default: preset's)")
+    parser.add_argument("--solver", default="per-omega",
+                        help=f"{' or '.join(SOLVERS)}: one training per (omega, trial), or one "
+                             "omega-conditioned training per trial")
+    parser.add_argument("--pool-radius", type=float, dest="pool_radius",
+                        help="per-omega solver: a unit may use the same trial's policy trained "
+                             "at an omega this close if it earns more of the unit's own reward "
+                             "(default: preset's, 0.1; 0 = each unit's own policy)")
+    options.add_workers(parser, None)
+    options.add_backend(parser)
+    options.add_seed(parser)
+    options.add_out(parser, Path("runs/templates"))
+    options.add_quiet(parser)
+    args = parser.parse_args(argv)
+    if args.ray_address:
+        os.environ["RAY_ADDRESS"] = args.ray_address  # what ray.init reads
+    try:
+        summary = generate_templates(
+            args.out, preset=args.preset, omegas=args.omegas, trials=args.trials,
+            steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
+            show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius)
+    except OptionError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for unit in summary["failed"]:
+        print(f"error: unit {unit['label']}: {unit['error']}", file=sys.stderr)
+    done = summary["finished"]
+    print(json.dumps({k: v for k, v in summary.items() if k != "finished"} |
+                     {"finished": len(done)}, indent=None))
+    for unit in done:
+        src = unit.get("policy_omega")
+        via = "" if src is None or src == unit["omega"] else f", policy of omega={src:.2f}"
+        print(f"{unit['label']}: eval success {unit['success_rate']:.2f} "
+              f"({unit['wall_time_s']:.0f} s{via})")
+    if summary["interrupted"]:
+        print("interrupted: finished units are on disk; re-run the same command to resume",
+              file=sys.stderr)
+        return 130
+    return 1 if summary["failed"] else 0
+
+
+ANALYSE = """\
+Figures 12 and 13 of a template dataset, their CSVs and the Spearman validation.
+
+Figures 12 and 13 of the thesis from a template dataset, the numbers behind them as CSV, and
+the validation (area and total torque decrease with omega: Spearman <= -0.8 each).
+Example: squatsim analyse --templates runs/templates --out runs/analysis
+         [--videos] [--video-omegas 0.0,0.5,1.0]
+"""
+
+
+def analyse(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim analyse`` (``scripts/analyse_templates.py``)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = options.parser(prog, ANALYSE)
+    parser.add_argument("--templates", type=Path, required=True)
+    options.add_out(parser, Path("runs/analysis"))
+    parser.add_argument("--videos", action="store_true", help="an MP4 rollout per omega")
+    parser.add_argument("--video-omegas", default=None, help="e.g. 0.0,1.0 (default: all)")
+    args = parser.parse_args(argv)
+    from comtraj import DatasetError
+    from squatsim.analysis import SPEARMAN_BAR, render_omega_videos
+    from squatsim.analysis import analyse as analyse_dataset
+
+    try:
+        result = analyse_dataset(args.templates, args.out)
+    except (DatasetError, ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"{'omega':>6} {'trials':>6} {'success':>8} {'area':>16} {'total torque (N m s)':>24}")
+    for s in result["summary"]:
+        print(f"{s.omega:6.2f} {s.n_trials:6d} {s.success_rate:8.2f} "
+              f"{s.area_mean:9.4f} ± {s.area_sem:<6.4f} "
+              f"{s.torque_mean:14.1f} ± {s.torque_sem:<8.1f}")
+    rho = result["spearman"]
+    if any(v != v for v in rho.values()):  # NaN: fewer than 3 omegas
+        verdict = "cannot be checked (needs 3 or more omegas)"
+    else:
+        verdict = "holds" if result["passes"] else "does NOT hold"
+    print(f"Spearman(area, omega) = {rho['area']:.3f}; Spearman(total torque, omega) = "
+          f"{rho['total_torque']:.3f}; validation (both <= {SPEARMAN_BAR}) {verdict}")
+    if result["neighbour_policies"]:
+        print(f"policy pool: {result['neighbour_policies']} of {result['units']} units use the "
+              f"policy of a neighbouring omega, which earned more of their own reward "
+              f"(column policy_omega of unit_metrics.csv)")
+    if args.videos:
+        omegas = [float(v) for v in args.video_omegas.split(",")] if args.video_omegas else None
+        for path in render_omega_videos(args.templates, args.out, omegas):
+            print(f"wrote {path}")
+    print(f"wrote figures and CSVs to {args.out}")
+    return 0
+
+
+COMPARE_SOLVERS = """\
+Per-omega solver vs one omega-conditioned solver: train what is missing, compare.
+
+Runs (or resumes) both template datasets with the same preset, then prints per omega the success
+rates, areas, total torques and the distance between the two solvers' templates, the Spearman
+trends of each, and the total training wall time of each with their ratio.
+
+Example:
+  squatsim compare-solvers --per-omega runs/templates-quick \\
+      --conditioned runs/templates-cond --preset quick --out runs/compare
+"""
+
+
+def compare_solvers(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim compare-solvers`` (``scripts/compare_solvers.py``)."""
+    p = options.parser(prog, COMPARE_SOLVERS)
+    p.add_argument("--per-omega", type=Path, required=True, help="per-omega template dataset")
+    p.add_argument("--conditioned", type=Path, required=True, help="conditioned template dataset")
+    p.add_argument("--preset", default="quick", help="budget of any training still missing")
+    options.add_workers(p, None)
+    p.add_argument("--no-train", action="store_true", help="compare the datasets as they are")
+    options.add_out(p, Path("runs/compare"))
+    a = p.parse_args(argv)
+    from comtraj import DatasetError
+    from squatsim.compare import compare_solvers as run_comparison
+    from squatsim.templates import OptionError, generate_templates
+
+    try:
+        if not a.no_train:
+            for root, kind in ((a.per_omega, "per-omega"), (a.conditioned, "conditioned")):
+                s = generate_templates(root, preset=a.preset, workers=a.workers, solver=kind)
+                if s["failed"]:
+                    print(f"error: {kind}: {len(s['failed'])} training(s) failed; see "
+                          f"{root}/generate.log", file=sys.stderr)
+                    return 1
+        result = run_comparison(a.per_omega, a.conditioned, a.out)
+    except (OptionError, DatasetError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print("success over all trials; area and torque over the trials with a template (n)")
+    print(f"{'omega':>5} | {'success':^13} | {'area (n)':^19} | {'total torque':^15} | "
+          f"{'template dist':>13} {'(trial-trial)':>13}")
+    print(f"{'':>5} | {'per-ω':>6} {'cond':>6} | {'per-ω':>9} {'cond':>9} | "
+          f"{'per-ω':>7} {'cond':>7} |")
+    for r in result["rows"]:
+        print(f"{r['omega']:5.2f} | {r['success_per_omega']:6.2f} {r['success_conditioned']:6.2f}"
+              f" | {r['area_per_omega']:6.3f} ({r['trials_per_omega']}) "
+              f"{r['area_conditioned']:6.3f} ({r['trials_conditioned']}) | "
+              f"{r['torque_per_omega']:7.0f} {r['torque_conditioned']:7.0f} | "
+              f"{r['template_distance']:13.3f} {r['per_omega_trial_distance']:13.3f}")
+    for kind, s in result["solvers"].items():
+        rho = s["spearman"]
+        print(f"{kind}: {s['trainings']} trainings x {s['steps_per_training']} steps, "
+              f"training wall time {s['training_wall_time_s']:.0f} s; Spearman area "
+              f"{rho['area']:.2f}, total torque {rho['total_torque']:.2f}; min success "
+              f"{s['min_success']:.2f}")
+    print(f"training wall-time ratio per-omega / conditioned: {result['wall_time_ratio']:.2f}x")
+    print(f"wrote {a.out}/comparison.csv, comparison.json, comparison.png")
+    return 0
+
+
+BANK = """\
+Simulate a bank of (omega, trajectory) pairs from omega-conditioned policies.
+
+Examples:
+  # 2000 rollouts with omega drawn uniformly from [0, 1] (training data for posteriors)
+  squatsim bank --templates runs/cond --prior 2000 --out runs/banks/train.npz
+  # 40 rollouts at each off-grid omega (a parameter-recovery test set)
+  squatsim bank --templates runs/cond --omegas 0.05,0.15,0.25 --per-omega 40 \\
+      --out runs/banks/test.npz
+"""
+
+
+def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim bank`` (``scripts/make_bank.py``)."""
+    p = options.parser(prog, BANK)
+    p.add_argument("--templates", type=Path, required=True,
+                   help="a template dataset made with --solver conditioned (has the policies)")
+    p.add_argument("--prior", type=int, help="number of omegas drawn uniformly from [0, 1]")
+    p.add_argument("--omegas", help="comma list of omegas (instead of --prior)")
+    p.add_argument("--per-omega", type=int, default=20, help="rollouts per --omegas value")
+    options.add_seed(p, what="omega draws, starts and action noise")
+    p.add_argument("--deterministic", action="store_true", help="mean actions (default: sampled)")
+    options.add_out(p, required=True, what="bank file (.npz; meta in .npz.json)")
+    a = p.parse_args(argv)
+    import numpy as np
+
+    from squatsim.bank import simulate_bank
+
+    rng = np.random.default_rng(a.seed)
+    if (a.prior is None) == (a.omegas is None):
+        print("error: give exactly one of --prior N and --omegas LIST", file=sys.stderr)
+        return 2
+    if a.prior is not None:
+        if a.prior < 1:
+            print(f"error: --prior: must be >= 1, got {a.prior}", file=sys.stderr)
+            return 2
+        omegas = rng.uniform(0.0, 1.0, a.prior)
+    else:
+        try:
+            values = [float(v) for v in a.omegas.split(",") if v.strip()]
+        except ValueError:
+            print(f"error: --omegas: not a comma list of numbers: {a.omegas!r}", file=sys.stderr)
+            return 2
+        outside = [v for v in values if not 0.0 <= v <= 1.0]
+        if outside or not values:
+            print(f"error: --omegas: {outside[0] if outside else a.omegas!r} is outside [0, 1]"
+                  if outside else "error: --omegas: give one or more values", file=sys.stderr)
+            return 2
+        if a.per_omega < 1:
+            print(f"error: --per-omega: must be >= 1, got {a.per_omega}", file=sys.stderr)
+            return 2
+        omegas = np.repeat(values, a.per_omega)
+    try:
+        result = simulate_bank(a.templates, omegas, seed=a.seed, deterministic=a.deterministic)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    result.meta["prior"] = "uniform(0, 1)" if a.prior is not None else f"grid {a.omegas}"
+    path = result.save(a.out)
+    c = result.meta["counts"]
+    print(f"wrote {path}: {len(result)} trajectories ({c['success']} of {c['episodes']} rollouts "
+          f"succeeded, {c['usable']} usable)")
+    return 0
+
+
+DEMO_SUBJECTS = """\
+Simulate demo subjects at known omegas into COM CSVs, plus truth.csv.
+
+Each subject is sampled at 100 Hz with measurement noise and has a body of its own size. They
+are played by a template dataset's policies (--templates), or by default by the reference
+optimal-control solver for each subject's own body, in the well-posed task
+(docs/deviations.md S14-S17).
+Examples: squatsim demo-subjects --out runs/subjects
+          squatsim demo-subjects --templates runs/templates-quick --out runs/subjects
+"""
+
+
+def demo_subjects(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim demo-subjects`` (``scripts/make_demo_subjects.py``)."""
+    parser = options.parser(prog, DEMO_SUBJECTS)
+    parser.add_argument("--templates", type=Path, default=None,
+                        help="template dataset whose policies play the subjects (default: the "
+                             "optimal-control solver)")
+    options.add_out(parser, Path("runs/demo-subjects"))
+    parser.add_argument("--trials", type=int, default=5)
+    parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
+    parser.add_argument("--noise-mm", type=float, default=2.0, help="measurement noise SD (mm)")
+    options.add_seed(parser)
+    args = parser.parse_args(argv)
+    from comtraj import DatasetError
+    from squatsim.subjects import simulate_optimal_subjects, simulate_subjects
+
+    try:
+        if args.templates is None:
+            summary = simulate_optimal_subjects(args.out, trials=args.trials, rate_hz=args.rate,
+                                                noise_mm=args.noise_mm, seed=args.seed)
+        else:
+            summary = simulate_subjects(args.templates, args.out, trials=args.trials,
+                                        rate_hz=args.rate, noise_mm=args.noise_mm,
+                                        seed=args.seed)
+    except (DatasetError, ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for s in summary:
+        print(f"{s['subject']}: omega={s['omega']} {s['sex']} {s['height']} m {s['mass']} kg, "
+              f"{s['trials']} trials ({s['attempts']} attempts)")
+    print(f"wrote {args.out}")
+    return 0 if all(s["trials"] for s in summary) else 1

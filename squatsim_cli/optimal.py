@@ -1,0 +1,173 @@
+"""Commands of the reference optimal-control solver: ``optimal templates``, ``optimal bank``,
+``optimal study``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+
+from squatsim_cli import options
+
+TEMPLATES = """\
+Template dataset from the reference optimal-control solver (comtraj format).
+
+Resumable. One optimal rise per (omega, trial): trial 1 from the env's noise-free squat, the
+others from start poses perturbed by --start-noise rad (the spread IRL-DANN needs). Every
+solution is replayed in the simulator and the replay is stored. squatsim irl, squatsim human
+and squatsim analyse read the result unchanged.
+
+Example: squatsim optimal templates --omegas 0,0.5,1 --trials 2 --out runs/optimal
+"""
+
+
+def _omegas(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--omegas: not a comma-separated list of numbers: "
+                                         f"{text!r}") from None
+    if not values or not all(0.0 <= v <= 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"--omegas: values must lie in [0, 1], got {text!r}")
+    return values
+
+
+def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim optimal templates`` (``scripts/optimal_templates.py``)."""
+    parser = options.parser(prog, TEMPLATES)
+    parser.add_argument("--omegas", type=_omegas, default=None,
+                        help="comma-separated omegas (default 0.0, 0.1, ..., 1.0)")
+    parser.add_argument("--trials", type=int, default=3, help="start poses per omega")
+    parser.add_argument("--start-noise", type=float, default=0.03,
+                        help="uniform noise on the start angles of trials 2.. (rad)")
+    parser.add_argument("--body-height", type=float, default=None, help="stature (m)")
+    parser.add_argument("--body-mass", type=float, default=None, help="mass (kg)")
+    parser.add_argument("--sex", choices=("male", "female"), default="male")
+    parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed",
+                        help="the candidate well-posed task (docs/deviations.md S14-S17) or "
+                             "the thesis's literal reward and pinned joint")
+    options.add_seed(parser)
+    options.add_out(parser, required=True)
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error(f"--trials must be >= 1, got {args.trials}")
+    if not 0.0 <= args.start_noise <= 0.2:
+        parser.error(f"--start-noise must be in [0, 0.2] rad, got {args.start_noise}")
+
+    from squatsim.body import REFERENCE_BODY, REFERENCE_HEIGHT, REFERENCE_MASS, BodyModel
+    from squatsim.optimal import OptimalConfig
+    from squatsim.reference import GRID, write_optimal_templates
+    from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK
+
+    try:
+        body = REFERENCE_BODY if (args.body_height, args.body_mass, args.sex) == (
+            None, None, "male") else BodyModel.from_anthropometry(
+            args.body_height or REFERENCE_HEIGHT, args.body_mass or REFERENCE_MASS, args.sex)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.task == "thesis":
+        task, config = {}, OptimalConfig(support="thesis", backward_push=False)
+    else:
+        task, config = dict(WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
+    out = write_optimal_templates(args.out, args.omegas or GRID, body=body, trials=args.trials,
+                                  start_noise=args.start_noise, seed=args.seed, task=task,
+                                  config=config)
+    print(f"wrote {out}")
+    return 0
+
+
+BANK = """\
+A bank of optimal rises at omegas drawn from U(0, 1), for parameter recovery.
+
+Resumable. Each rise is the reference solver's optimum from its own perturbed start, replayed in
+the simulator, observed at --rate Hz with --noise m of Gaussian noise, and stored as its
+x = f(y) path with its rise duration (comtraj.rise_duration). Solutions go to OUT/solutions/ as
+they finish; the bank is OUT/bank.npz. Several processes may share one bank with --shard I/N;
+the last one to finish (or a plain re-run) writes bank.npz.
+
+Example: squatsim optimal bank --n 200 --seed 1 --out runs/optimal-bank/train
+         squatsim recovery --train-bank runs/optimal-bank/train/bank.npz \\
+             --test-bank runs/optimal-bank/test/bank.npz --out runs/recovery-optimal
+"""
+
+
+def _shard(text: str) -> tuple[int, int]:
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--shard: expected I/N, got {text!r}") from None
+    if not 0 <= i < n:
+        raise argparse.ArgumentTypeError(f"--shard: need 0 <= I < N, got {text!r}")
+    return i, n
+
+
+def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim optimal bank`` (``scripts/optimal_bank.py``)."""
+    parser = options.parser(prog, BANK)
+    parser.add_argument("--n", type=int, default=40, help="number of rises (omega ~ U(0, 1))")
+    options.add_seed(parser, what="draws of omega, starts and noise")
+    parser.add_argument("--start-noise", type=float, default=0.03,
+                        help="uniform noise on the start angles (rad)")
+    parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
+    parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
+    parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
+    options.add_out(parser, required=True)
+    args = parser.parse_args(argv)
+    if args.n < 1:
+        parser.error(f"--n must be >= 1, got {args.n}")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from squatsim.reference import bank_from_solutions, solve_bank
+
+    try:
+        solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise,
+                   shard=args.shard[0], shards=args.shard[1])
+        done = len(list((args.out / "solutions").glob("*.json")))
+        if done < args.n:
+            print(f"{done} of {args.n} rises solved; bank.npz is written when all are")
+            return 0
+        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    result.save(args.out / "bank.npz")
+    print(f"wrote {args.out / 'bank.npz'}: {len(result)} rises ({result.meta['counts']})")
+    return 0
+
+
+STUDY = """\
+What omega does to the optimum of the task, and whether the time limit matters.
+
+Solves the 11-omega grid with the reference optimal-control solver under time limits of 8 s and
+12 s, replays every solution in the simulator, and writes OUT/study.json (per omega: rise
+duration, returns, normalised area, total torque, peak lean, path) with the Spearman
+correlations with omega and the time-limit differences, printed at the end.
+
+Example: squatsim optimal study --out results/optimal-study
+"""
+
+
+def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim optimal study`` (``scripts/optimal_study.py``)."""
+    parser = options.parser(prog, STUDY)
+    parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed")
+    options.add_out(parser, required=True)
+    args = parser.parse_args(argv)
+    from comtraj.dataset import atomic_file
+    from squatsim.optimal import OptimalConfig
+    from squatsim.reference import tradeoff_study
+
+    if args.task == "thesis":
+        result = tradeoff_study(task={}, config=OptimalConfig(support="thesis",
+                                                              backward_push=False))
+    else:
+        result = tradeoff_study()
+    args.out.mkdir(parents=True, exist_ok=True)
+    with atomic_file(args.out / "study.json") as fh:
+        json.dump(result, fh, indent=1)
+    for key, value in result["summary"].items():
+        print(f"{key}: {value:.3f}" if isinstance(value, float) else f"{key}: {value}")
+    print(f"wrote {args.out / 'study.json'}")
+    return 0

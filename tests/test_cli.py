@@ -1,0 +1,187 @@
+"""The ``squatsim`` command: the list of subcommands, each one's --help, the scripts as shims of
+the same functions, and two cheap commands giving what their scripts give."""
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from squatsim_cli import COMMANDS, main
+from squatsim_cli.commands import GROUPS
+
+REPO = Path(__file__).resolve().parents[1]
+NAMES = [c.name for c in COMMANDS]
+
+
+def _command() -> list[str]:
+    """The installed console script, else ``python -m squatsim_cli``."""
+    exe = shutil.which("squatsim", path=str(Path(sys.executable).parent))  # this venv's
+    return [exe] if exe else [sys.executable, "-m", "squatsim_cli"]
+
+
+def _load_script(name: str):
+    spec = importlib.util.spec_from_file_location(Path(name).stem, REPO / "scripts" / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_help_lists_every_subcommand_with_its_summary():
+    p = subprocess.run([*_command(), "--help"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    listed = {line[2:].split("  ")[0]: line for line in p.stdout.splitlines()
+              if line.startswith("  ")}
+    for c in COMMANDS:
+        assert c.name in listed, c.name
+        assert listed[c.name].rstrip().endswith(c.summary)
+    assert "squatsim COMMAND --help" in p.stdout
+
+
+def test_help_needs_no_heavy_imports():
+    code = ("import sys; from squatsim_cli import main; main(['--help']); main(['bench', '--help'])"
+            "; print(sorted(m for m in ('torch', 'mujoco', 'numpy', 'squatsim', 'irl', 'pong', "
+            "'comtraj') if m in sys.modules), file=sys.stderr)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and p.stderr.strip() == "[]", p.stderr
+
+
+def test_every_script_is_a_shim_of_one_command():
+    scripts = sorted(p.name for p in (REPO / "scripts").glob("*.py"))
+    assert sorted(c.script for c in COMMANDS) == scripts
+    for c in COMMANDS:
+        module = _load_script(c.script)
+        function = c.load()
+        assert function in vars(module).values(), c.script  # the same function, not a copy
+        assert f"``squatsim {c.name}``" in module.__doc__
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_each_subcommand_help_has_a_summary_line_and_an_example(name, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([*name.split(), "--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: squatsim {name} ")
+    paragraphs = text.split("\n\n")
+    summary = paragraphs[1]
+    assert "\n" not in summary and summary == next(c.summary for c in COMMANDS
+                                                    if c.name == name)
+    lines = text.splitlines()
+    first = next((k for k, line in enumerate(lines)
+                  if line.lstrip().lower().startswith("example")), None)
+    assert first is not None, text
+    assert f"squatsim {name} " in "\n".join(lines[first:]), text
+
+
+@pytest.mark.parametrize("group", sorted(GROUPS))
+def test_group_help_lists_its_members(group, capsys):
+    assert main([group, "--help"]) == 0
+    text = capsys.readouterr().out
+    members = [n for n in NAMES if n.startswith(group + " ")]
+    assert members and all(f"  {n}  " in text for n in members)
+    assert main([group]) == 2  # a group alone is not a command
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["nosuch"], "unknown command 'nosuch'"),
+    (["simulat"], "did you mean 'simulate'?"),
+    (["bench", "nosuch"], "unknown command 'bench nosuch'"),
+])
+def test_unknown_command_is_one_line_and_exit_2(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and err[0].startswith("squatsim: error:")
+
+
+def test_no_command_prints_the_list_and_exits_2(capsys):
+    assert main([]) == 2
+    assert "commands:" in capsys.readouterr().err
+
+
+def test_bad_options_are_reported_under_the_command_name(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["optimal", "bank", "--n", "0", "--out", str(tmp_path / "b")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "squatsim optimal bank: error: --n must be >= 1" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_demo_calls_the_library_with_what_the_irl_commands_would_parse(tmp_path, monkeypatch,
+                                                                       capsys):
+    """The demo used to build argv for ``squatsim irl`` and ``squatsim human``; the library
+    calls it makes now are the ones those argv parse to."""
+    import inspect
+
+    import irl.cli
+    from squatsim_cli.demo import CACHED_SUBJECTS, CACHED_TEMPLATES, run_demo
+
+    real = {"irl": irl.cli.evaluate_irl, "human": irl.cli.evaluate_human}
+    calls = []
+
+    def recorder(kind):
+        def record(*args, **kwargs):
+            bound = inspect.signature(real[kind]).bind(*args, **kwargs)
+            bound.apply_defaults()
+            calls.append((kind, {k: list(v) if k in ("files", "methods") else v
+                                 for k, v in bound.arguments.items()}))
+            return 0
+        return record
+
+    monkeypatch.setattr(irl.cli, "evaluate_irl", recorder("irl"))
+    monkeypatch.setattr(irl.cli, "evaluate_human", recorder("human"))
+    out = tmp_path / "demo"
+    assert run_demo(out, workers=2, seed=0) == 0
+    text = capsys.readouterr().out
+    assert f"== IRL-TM and IRL-DANN on {CACHED_TEMPLATES}" in text
+    assert f"== omega of the demo subjects in {CACHED_SUBJECTS}" in text
+    demo_calls = list(calls)
+    calls.clear()
+    # the argv the demo built before it called the library
+    assert irl.cli.evaluate_irl_main(["--templates", str(CACHED_TEMPLATES), "--out",
+                                      str(out / "irl"), "--preset", "fast", "--workers", "2",
+                                      "--seed", "0"]) == 0
+    csvs = sorted(str(p) for p in CACHED_SUBJECTS.glob("*.csv") if p.name != "truth.csv")
+    assert csvs and (CACHED_SUBJECTS / "truth.csv").is_file()
+    assert irl.cli.evaluate_human_main([*csvs, "--templates", str(CACHED_TEMPLATES), "--out",
+                                        str(out / "subjects"), "--model",
+                                        str(out / "irl" / "irl_dann.pt"), "--truth",
+                                        str(CACHED_SUBJECTS / "truth.csv")]) == 0
+    assert [kind for kind, _ in demo_calls] == ["irl", "human"]
+    assert demo_calls == calls
+
+
+def _run_both(tmp_path, command: list[str], script: str, args: list[str]):
+    """Run ``squatsim COMMAND ARGS`` and ``scripts/SCRIPT ARGS`` in folders of their own."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    results = []
+    for kind in ("command", "script"):
+        cwd = tmp_path / kind
+        cwd.mkdir()
+        argv = ([*_command(), *command] if kind == "command"
+                else [sys.executable, str(REPO / "scripts" / script)])
+        p = subprocess.run([*argv, *args], cwd=cwd, capture_output=True, text=True, timeout=300,
+                           env=env)
+        assert p.returncode == 0, p.stderr
+        results.append((cwd, p.stdout))
+    return results
+
+
+@pytest.mark.slow
+def test_simulate_command_gives_what_the_script_gives(tmp_path):
+    args = ["--episodes", "2", "--policy", "random", "--seed", "3", "--out", "sim.csv"]
+    (a, out_a), (b, out_b) = _run_both(tmp_path, ["simulate"], "simulate.py", args)
+    assert out_a == out_b and "wrote sim.csv" in out_a and out_a.count("trial ") == 2
+    assert (a / "sim.csv").read_bytes() == (b / "sim.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_export_model_command_gives_what_the_script_gives(tmp_path):
+    args = ["--height", "1.62", "--mass", "58", "--sex", "female", "--out", "body.xml"]
+    (a, out_a), (b, out_b) = _run_both(tmp_path, ["export-model"], "export_model.py", args)
+    assert out_a == out_b == "wrote body.xml\n"
+    assert (a / "body.xml").read_text() == (b / "body.xml").read_text()
