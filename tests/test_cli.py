@@ -185,3 +185,11 @@ def test_export_model_command_gives_what_the_script_gives(tmp_path):
     (a, out_a), (b, out_b) = _run_both(tmp_path, ["export-model"], "export_model.py", args)
     assert out_a == out_b == "wrote body.xml\n"
     assert (a / "body.xml").read_text() == (b / "body.xml").read_text()
+
+
+def test_no_package_imports_the_command():
+    """squatsim_cli composes the packages; none of them may depend on it."""
+    for package in ("squatsim", "irl", "pong", "comtraj"):
+        for path in (REPO / package).rglob("*.py"):
+            text = path.read_text()
+            assert "import squatsim_cli" not in text and "from squatsim_cli" not in text, path
