@@ -164,7 +164,7 @@ class SimulationBank:
                     names.append(t.subject)
                 om.append(truth[t.subject])
                 X.append(resample_x_of_y(t, n_points))
-                d.append(rise_duration(t.time, t.com_y))
+                d.append(rise_duration(t.time, t.com_x, t.com_y))
                 g.append(names.index(t.subject))
         if not om:
             raise DatasetError(f"{list(map(str, files))}: no trials")

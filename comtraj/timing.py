@@ -3,9 +3,10 @@
 The x = f(y) path of section 5.5 has no time in it. What omega does to the optimum shows in how
 fast the body rises (docs/results.md), so estimators may also be given the rise's duration, and
 a duration is only comparable between a simulation and a recording if both are measured the
-same way: from the first sample at which the COM has risen ``low`` of the whole rise above its
-start height to the first at which it reaches ``high`` of it. Quiet standing before or after
-the movement, which recordings have and simulations do not, then changes nothing.
+same way: from the movement's onset, the first moment the COM is ``low`` of the whole rise away
+from where it started (in any direction: the forward lean comes first), to the first moment it
+has risen ``high`` of the rise. Quiet standing before or after the movement, which recordings
+have and simulations do not, then changes nothing.
 :func:`observe` turns a simulated COM path into what a motion-capture system would record.
 """
 
@@ -19,41 +20,46 @@ from comtraj.trajectory import TrajectoryError
 RISE_ONSET, RISE_END = 0.05, 0.95
 
 
-def rise_window(time: np.ndarray, com_y: np.ndarray, low: float = RISE_ONSET,
-                high: float = RISE_END) -> tuple[float, float]:
-    """``(onset, end)`` times (s) of the rise in ``com_y`` (linearly interpolated crossings).
+def rise_window(time: np.ndarray, com_x: np.ndarray, com_y: np.ndarray,
+                low: float = RISE_ONSET, high: float = RISE_END) -> tuple[float, float]:
+    """``(onset, end)`` times (s) of the rise (linearly interpolated crossings).
 
-    The rise runs from the first sample's height to the highest one. Raises
+    The rise runs from the first sample's height to the highest one. The onset is the first
+    moment the COM is ``low`` of the rise away from its first sample (distance in the plane);
+    the end, the first moment the height is ``high`` of the rise above the start. Raises
     :class:`TrajectoryError` if the COM does not rise or the arrays are unusable.
     """
     t = np.asarray(time, dtype=np.float64)
     y = np.asarray(com_y, dtype=np.float64)
-    if t.ndim != 1 or t.shape != y.shape or t.size < 3:
-        raise TrajectoryError(f"rise timing: need equal-length 1-D time and height of >= 3 "
-                              f"samples, got {t.shape} and {y.shape}")
-    if not (np.isfinite(t).all() and np.isfinite(y).all()) or np.any(np.diff(t) <= 0):
+    x = np.asarray(com_x, dtype=np.float64)
+    if t.ndim != 1 or t.shape != y.shape or x.shape != y.shape or t.size < 3:
+        raise TrajectoryError(f"rise timing: need equal-length 1-D time and COM of >= 3 "
+                              f"samples, got {t.shape}, {y.shape} and {x.shape}")
+    if not (np.isfinite(t).all() and np.isfinite(y).all() and np.isfinite(x).all()) or np.any(
+            np.diff(t) <= 0):
         raise TrajectoryError("rise timing: time must increase and every value be finite")
     if not 0.0 <= low < high <= 1.0:
         raise ValueError(f"rise timing: need 0 <= low < high <= 1, got {low}, {high}")
     rise = y.max() - y[0]
     if rise <= 1e-9:
         raise TrajectoryError("rise timing: the COM never rises above its start height")
-    frac = (y - y[0]) / rise
+    moved = np.hypot(x - x[0], y - y[0]) / rise
+    risen = (y - y[0]) / rise
 
-    def crossing(level: float) -> float:
+    def crossing(frac: np.ndarray, level: float) -> float:
         i = int(np.argmax(frac >= level))
         if i == 0:
             return float(t[0])
         f0, f1 = frac[i - 1], frac[i]
         return float(t[i - 1] + (level - f0) / (f1 - f0) * (t[i] - t[i - 1]))
 
-    return crossing(low), crossing(high)
+    return crossing(moved, low), crossing(risen, high)
 
 
-def rise_duration(time: np.ndarray, com_y: np.ndarray, low: float = RISE_ONSET,
-                  high: float = RISE_END) -> float:
-    """Seconds from the rise's onset to its end (:func:`rise_window`)."""
-    onset, end = rise_window(time, com_y, low, high)
+def rise_duration(time: np.ndarray, com_x: np.ndarray, com_y: np.ndarray,
+                  low: float = RISE_ONSET, high: float = RISE_END) -> float:
+    """Seconds from the movement's onset to the end of the rise (:func:`rise_window`)."""
+    onset, end = rise_window(time, com_x, com_y, low, high)
     return end - onset
 
 

@@ -322,7 +322,7 @@ def _bank(ds, bank_path, log) -> SimulationBank:
 
 def _rise_duration(path: str | Path, traj) -> float:
     try:
-        return rise_duration(traj.time, traj.com_y)
+        return rise_duration(traj.time, traj.com_x, traj.com_y)
     except TrajectoryError as exc:
         raise TrajectoryError(f"{path}: trial {traj.trial}: {exc}") from None
 

@@ -342,7 +342,10 @@ def _figures(result: RecoveryResult, out: Path) -> dict[str, Path]:
         e = result.estimates[m]
         x = result.test_omega + jitter
         if "lo" in e:
-            ax.errorbar(x, e["mean"], yerr=[e["mean"] - e["lo"], e["hi"] - e["mean"]], fmt="o",
+            # a posterior with more than 95 % of its mass at one end can have its mean outside
+            # its equal-tailed interval: draw no bar on that side then
+            yerr = np.maximum([e["mean"] - e["lo"], e["hi"] - e["mean"]], 0.0)
+            ax.errorbar(x, e["mean"], yerr=yerr, fmt="o",
                         ms=2, lw=0.5, alpha=0.5, color="tab:blue", label="mean, 90 % CI")
         else:
             ax.plot(x, e["mean"], "o", ms=2, alpha=0.5, color="tab:blue", label="estimate")

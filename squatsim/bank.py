@@ -74,7 +74,7 @@ def simulate_bank(
                 counts["success"] += 1
                 try:
                     x = resample_x_of_y(ep.trajectory(), n_points)
-                    d = rise_duration(ep.time, ep.com_y)
+                    d = rise_duration(ep.time, ep.com_x, ep.com_y)
                 except TrajectoryError:
                     continue
                 counts["usable"] += 1

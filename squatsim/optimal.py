@@ -54,6 +54,9 @@ class OptimalConfig:
     friction_margin: float = 0.1
     range_margin: float = 0.05  # rad kept from each end of a joint range
     initial_steps: int = 90
+    #: a what-if bound on the COM's lean ahead of the MTP after every step (m; None: none),
+    #: for measuring what the lean is worth (docs/results.md), not a rule of the task
+    max_com_x: float | None = None
     tol: float = 1e-6
     max_iter: int = 600
 
@@ -93,6 +96,10 @@ class OptimalSolution:
     def steps(self) -> int:
         return len(self.action)
 
+    def beats(self, other: OptimalSolution) -> bool:
+        """Whether this solution is the better of the two (converged first, then return)."""
+        return _better(self, other)
+
     @property
     def duration(self) -> float:
         return self.steps * CONTROL_DT
@@ -119,7 +126,7 @@ class OptimalSolver:
     def __init__(self, body: BodyModel = REFERENCE_BODY, task: TaskConfig = TaskConfig(),
                  config: OptimalConfig = OptimalConfig()) -> None:
         self.body, self.task, self.config = body, replace(task, omega=0.5), config
-        self._last: OptimalSolution | None = None
+        self.last: OptimalSolution | None = None  # where the next solve starts
 
     def solve(self, omega: float, start: np.ndarray | None = None,
               warm_start: OptimalSolution | None = None) -> OptimalSolution:
@@ -129,7 +136,7 @@ class OptimalSolver:
         x0 = start_state(self.body) if start is None else np.asarray(start, dtype=float)
         if x0.shape != (6,) or not np.isfinite(x0).all():
             raise ValueError(f"start must be 6 finite numbers (q, qd), got {x0!r}")
-        guess = warm_start or self._last
+        guess = warm_start or self.last
         steps = guess.steps if guess is not None else self.config.initial_steps
         max_steps = int(round(self.task.time_limit / CONTROL_DT)) - 1
         tried: dict[int, OptimalSolution] = {}
@@ -152,7 +159,7 @@ class OptimalSolver:
                         if _better(cand, best):
                             best, improved = cand, True
                             break
-        self._last = best if best.converged else self._last
+        self.last = best if best.converged else self.last
         return best
 
     def _solve_steps(self, steps: int, omega: float, x0: np.ndarray,
@@ -251,6 +258,8 @@ class _Shooting:
         if config.support == "foot":
             constrain(sub_out[1], 0.0, np.inf)
         constrain(head - task.head_fail_fraction * body.height - 0.01, 0.0, np.inf)
+        if config.max_com_x is not None:
+            constrain(com[0, :], -np.inf, config.max_com_x)
         constrain(com[1, -1] - (task.success_height + 1e-3) * h_stand, 0.0, np.inf)
         constrain(ca.sumsqr(vel[:, -1]), 0.0, (0.95 * task.success_speed) ** 2)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,7 @@ from comtraj import (
     write_unit,
 )
 from squatsim.body import REFERENCE_BODY, BodyModel
-from squatsim.optimal import OptimalConfig, OptimalSolver, replay, start_state
+from squatsim.optimal import CONTROL_DT, OptimalConfig, OptimalSolver, replay, start_state
 from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
 GRID = tuple(round(0.1 * i, 1) for i in range(11))
@@ -162,6 +162,10 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
 
 # -- banks of optimal rises (parameter recovery, issue 11 section 4) ---------------------------
 
+#: omegas whose cold solutions (noise-free start) seed every rise of a bank
+ANCHOR_OMEGAS = (0.1, 0.3, 0.5, 0.7, 0.9)
+
+
 def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFERENCE_BODY,
                start_noise: float = 0.03, task: dict | None = None,
                config: OptimalConfig | None = None, shard: int = 0, shards: int = 1,
@@ -189,20 +193,36 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
         "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
         "optimal": asdict(config)}, indent=1))
     solver = OptimalSolver(body, TaskConfig(**task), config)
-    for i in sorted(range(shard, n, shards), key=lambda j: omegas[j]):
+    todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
+            if not (out / "solutions" / f"{i:05d}.json").exists()]
+    anchors = {}
+    if todo:
+        for w in ANCHOR_OMEGAS:  # cold solutions from the noise-free start
+            anchors[w] = OptimalSolver(body, TaskConfig(**task), config).solve(w)
+            log(f"anchor omega {w}: {anchors[w].steps} steps, return "
+                f"{anchors[w].predicted_return:.3f}")
+    for i in todo:
         path = out / "solutions" / f"{i:05d}.json"
-        if path.exists():
-            continue
         x0 = start_state(body)
         x0[:3] += noise[i]
         t0 = time.perf_counter()
-        sol = solver.solve(float(omegas[i]), start=x0)
+        # two starts, the better one kept: the last rise (the warm chain) and the nearest
+        # anchor; a chain alone can stay in a worse family of local optima (docs/results.md)
+        chain = solver.solve(float(omegas[i]), start=x0)
+        near = min(anchors, key=lambda w: abs(w - omegas[i]))
+        fresh = OptimalSolver(body, TaskConfig(**task), config).solve(
+            float(omegas[i]), start=x0, warm_start=anchors[near])
+        sol = fresh if fresh.beats(chain) else chain
+        solver.last = sol
         rep = replay(sol, body, TaskConfig(omega=float(omegas[i]), **task), start=x0,
                      config=config)
         record = {"index": i, "omega": float(omegas[i]), "start": x0.tolist(),
                   "steps": sol.steps, "converged": sol.converged, "status": sol.status,
                   "predicted_return": sol.predicted_return,
                   "episode_return": rep.episode_return, "success": rep.success,
+                  "start_won": "chain" if sol is chain else f"anchor {near}",
+                  "returns_tried": {"chain": chain.predicted_return,
+                                    "anchor": fresh.predicted_return},
                   "termination_reason": rep.termination_reason, "time": rep.time.tolist(),
                   "com": rep.com.tolist(), "solve_seconds": round(time.perf_counter() - t0, 2)}
         tmp = path.with_suffix(".tmp")
@@ -235,7 +255,7 @@ def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 
         t, com = observe(np.array(rec["time"]), np.array(rec["com"]), rate, noise, rng)
         try:
             x = resample_x_of_y((com[:, 0], com[:, 1]), n_points)
-            d = rise_duration(t, com[:, 1])
+            d = rise_duration(t, com[:, 0], com[:, 1])
         except TrajectoryError:
             continue
         counts["usable"] += 1
@@ -254,3 +274,39 @@ def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
                           group=np.array(keep_i, dtype=np.int64), meta=meta,
                           duration=np.array(keep_d))
+
+
+def lean_study(omegas: tuple[float, ...] = (0.0, 0.5, 1.0),
+               caps: tuple[float, ...] = (0.4, 0.3, 0.2), *, body: BodyModel = REFERENCE_BODY,
+               task: dict | None = None, config: OptimalConfig | None = None,
+               log=print) -> list[dict]:
+    """What the forward lean is worth: the optimum at each omega with the COM's lean ahead of
+    the MTP capped at each of ``caps`` (m, :attr:`OptimalConfig.max_com_x`) against the free
+    optimum, from the noise-free start. Per (omega, cap): return, its effort and safety parts,
+    rise duration, peak lean, normalised area and total torque of the replay."""
+    from comtraj.metrics import area
+
+    task = dict(WELL_POSED_TASK if task is None else task)
+    config = config or OptimalConfig(**WELL_POSED_PHYSICS)
+    rows = []
+    for omega in omegas:
+        solver_free = OptimalSolver(body, TaskConfig(**task), config)
+        free = solver_free.solve(float(omega))
+        for cap in (None, *caps):
+            cfg = replace(config, max_com_x=cap)
+            sol = free if cap is None else OptimalSolver(body, TaskConfig(**task), cfg).solve(
+                float(omega), warm_start=free)
+            rep = replay(sol, body, TaskConfig(omega=float(omega), **task), config=config)
+            effort = float(np.sum(sol.action[:-1] ** 2) / 3.0)
+            row = {"omega": float(omega), "max_com_x": cap, "converged": sol.converged,
+                   "steps": sol.steps, "duration": sol.duration,
+                   "solver_return": sol.predicted_return, "env_return": rep.episode_return,
+                   "outcome": rep.termination_reason, "effort_sum": effort,
+                   "peak_lean": float(rep.com[:, 0].max()),
+                   "area": float(area(resample_x_of_y((rep.com[:, 0], rep.com[:, 1])))),
+                   "total_torque": float(np.abs(rep.torque).sum() * CONTROL_DT)}
+            rows.append(row)
+            log(f"omega {omega:.1f}, lean cap {cap}: {row['outcome']}, return "
+                f"{row['env_return']:.2f}, effort {effort:.1f}, {sol.duration:.2f} s, peak lean "
+                f"{row['peak_lean']:.2f} m, area {row['area']:.3f}")
+    return rows

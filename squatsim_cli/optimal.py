@@ -143,9 +143,12 @@ What omega does to the optimum of the task, and whether the time limit matters.
 Solves the 11-omega grid with the reference optimal-control solver under time limits of 8 s and
 12 s, replays every solution in the simulator, and writes OUT/study.json (per omega: rise
 duration, returns, normalised area, total torque, peak lean, path) with the Spearman
-correlations with omega and the time-limit differences, printed at the end.
+correlations with omega and the time-limit differences, printed at the end. With --lean-caps it
+solves omegas 0, 0.5 and 1 with the COM's forward lean capped instead (OUT/lean.json): what the
+lean is worth to each omega.
 
 Example: squatsim optimal study --out results/optimal-study
+         squatsim optimal study --lean-caps 0.4,0.3,0.2 --out results/optimal-study
 """
 
 
@@ -153,11 +156,26 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """``squatsim optimal study`` (``scripts/optimal_study.py``)."""
     parser = options.parser(prog, STUDY)
     parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed")
+    parser.add_argument("--lean-caps", default=None,
+                        help="comma list of caps on the COM's lean ahead of the MTP (m): run "
+                             "the lean study only (well-posed task)")
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
     from comtraj.dataset import atomic_file
     from squatsim.optimal import OptimalConfig
-    from squatsim.reference import tradeoff_study
+    from squatsim.reference import lean_study, tradeoff_study
+
+    if args.lean_caps is not None:
+        try:
+            caps = tuple(float(v) for v in args.lean_caps.split(","))
+        except ValueError:
+            parser.error(f"--lean-caps: not a comma list of numbers: {args.lean_caps!r}")
+        rows = lean_study(caps=caps)
+        args.out.mkdir(parents=True, exist_ok=True)
+        with atomic_file(args.out / "lean.json") as fh:
+            json.dump(rows, fh, indent=1)
+        print(f"wrote {args.out / 'lean.json'}")
+        return 0
 
     if args.task == "thesis":
         result = tradeoff_study(task={}, config=OptimalConfig(support="thesis",

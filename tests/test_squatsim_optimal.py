@@ -69,6 +69,19 @@ def test_the_solution_respects_the_foot_and_the_joint_ranges(solution):
     assert np.all(solution.q >= ranges[:, 0]) and np.all(solution.q <= ranges[:, 1])
 
 
+@pytest.mark.slow
+def test_capping_the_lean_is_obeyed_and_costs_return(solution):
+    """The what-if lean cap binds: the capped optimum stays behind it and earns less."""
+    capped = OptimalSolver(task=TASK, config=OptimalConfig(**WELL_POSED_PHYSICS, max_com_x=0.3))
+    sol = capped.solve(0.5, warm_start=solution)
+    terms = dynamics.chain_terms(REFERENCE_BODY, sol.q.T, sol.qd.T, 30.0, backward_only=True)
+    free_terms = dynamics.chain_terms(REFERENCE_BODY, solution.q.T, solution.qd.T, 30.0,
+                                      backward_only=True)
+    assert sol.converged and np.max(terms.com[0][1:]) <= 0.3 + 1e-6
+    assert np.max(free_terms.com[0]) > 0.35  # the free optimum leans further
+    assert sol.predicted_return < solution.predicted_return
+
+
 def test_bad_omega_and_start_are_refused():
     solver = OptimalSolver(task=TASK, config=CONFIG)
     with pytest.raises(ValueError, match="omega"):
