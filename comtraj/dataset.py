@@ -205,11 +205,36 @@ def read_format_json(path: Path, format_name: str, version: int, what: str) -> d
 
 
 def library_versions(extra: dict[str, str] | None = None) -> dict[str, str]:
-    """Versions of python, numpy, scipy, plus ``extra`` (e.g. mujoco, torch, squatsim)."""
+    """Versions of python, numpy, scipy, this package and the commit of its code, plus
+    ``extra`` (e.g. mujoco, torch)."""
     import scipy
 
-    out = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__}
+    out = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+           **code_version()}
     out.update({str(k): str(v) for k, v in (extra or {}).items()})
+    return out
+
+
+def code_version() -> dict[str, str]:
+    """The installed package's version and, when the code is a git checkout, its commit
+    (``+dirty`` if it has uncommitted changes), so that a dataset names the code that made it."""
+    import subprocess
+    from importlib import metadata
+
+    try:
+        out = {"squatsim": metadata.version("squatsim")}
+    except metadata.PackageNotFoundError:
+        out = {"squatsim": "not installed"}
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                                text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=here, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return out
+    if commit.returncode == 0:
+        out["commit"] = commit.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     return out
 
 

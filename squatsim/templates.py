@@ -345,7 +345,6 @@ def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
 
     import mujoco
 
-    import squatsim
     from comtraj import write_manifest
 
     config = _manifest_config(omegas, trials, solver, seed, solver_kind, pool_radius)
@@ -371,8 +370,7 @@ def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
         config["omegas"] = sorted(set(old.get("omegas", [])) | set(omegas))
         config["trials"] = max(int(old.get("trials", 0)), trials)
     write_manifest(root, config, library_versions_extra={
-        "mujoco": mujoco.__version__, "squatsim": getattr(squatsim, "__version__", "0.1.0"),
-        **_training_versions()})
+        "mujoco": mujoco.__version__, **_training_versions()})
 
 
 def _training_versions() -> dict[str, str]:

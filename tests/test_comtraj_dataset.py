@@ -58,6 +58,11 @@ def test_round_trip(tmp_path):
     ds = load_dataset(root)
     assert ds.manifest["format"] == FORMAT_NAME and ds.manifest["library_versions"]["mujoco"] == "x"
     assert "numpy" in ds.manifest["library_versions"]
+    versions = ds.manifest["library_versions"]
+    from importlib import metadata
+    assert versions["squatsim"] == metadata.version("squatsim")  # not a hard-coded fallback
+    if "commit" in versions:  # a git checkout names the commit of the code that wrote it
+        assert len(versions["commit"].split("+")[0]) == 40
     assert len(ds) == 4 and list(ds.omegas) == [0.0, 0.5]
     u = ds.units[0]
     assert (u.omega, u.trial, u.seed, u.n_episodes) == (0.0, 1, 8, 7)
