@@ -188,10 +188,16 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
     noise = np.array([start_noise * (2.0 * d[1:] - 1.0) for d in draws])
     out = Path(out)
     (out / "solutions").mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps({
-        "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
-        "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
-        "optimal": asdict(config)}, indent=1))
+    config_path = out / "config.json"
+    if not config_path.exists():  # a resumed bank keeps the record of how it was begun
+        config_path.write_text(json.dumps({
+            "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
+            "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
+            "optimal": asdict(config),
+            "starts": f"two per rise, the better kept: the last rise solved (warm chain, in "
+                      f"order of omega) and the nearest cold anchor at omegas "
+                      f"{list(ANCHOR_OMEGAS)}"},
+            indent=1))
     solver = OptimalSolver(body, TaskConfig(**task), config)
     todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
             if not (out / "solutions" / f"{i:05d}.json").exists()]
