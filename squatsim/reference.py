@@ -169,7 +169,7 @@ ANCHOR_OMEGAS = (0.1, 0.3, 0.5, 0.7, 0.9)
 def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFERENCE_BODY,
                start_noise: float = 0.03, task: dict | None = None,
                config: OptimalConfig | None = None, shard: int = 0, shards: int = 1,
-               log=print) -> Path:
+               anchors: tuple[float, ...] = ANCHOR_OMEGAS, log=print) -> Path:
     """Solve ``n`` optimal rises at omegas drawn uniformly from [0, 1], each from its own start
     perturbed by uniform noise of ``start_noise`` rad on the joint angles, and replay each in
     the simulator; one JSON record per rise in ``out/solutions`` (finished ones are skipped, so
@@ -201,9 +201,11 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
     solver = OptimalSolver(body, TaskConfig(**task), config)
     todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
             if not (out / "solutions" / f"{i:05d}.json").exists()]
-    anchors = {}
+    if not anchors:
+        raise ValueError("solve_bank: give at least one anchor omega")
+    anchor_omegas, anchors = tuple(anchors), {}
     if todo:
-        for w in ANCHOR_OMEGAS:  # cold solutions from the noise-free start
+        for w in anchor_omegas:  # cold solutions from the noise-free start
             anchors[w] = OptimalSolver(body, TaskConfig(**task), config).solve(w)
             log(f"anchor omega {w}: {anchors[w].steps} steps, return "
                 f"{anchors[w].predicted_return:.3f}")

@@ -85,7 +85,8 @@ class Unit:
 
     @property
     def label(self) -> str:
-        w = "conditioned" if self.omega is None else f"{self.omega:g}"
+        w = "conditioned" if self.omega is None else omega_folder(self.omega).removeprefix(
+            "omega_")
         stage = f" stage={self.stage}" if self.stage else ""
         return f"omega={w} trial={self.trial}{stage}"
 

@@ -61,11 +61,14 @@ def test_optimal_bank_resumes_and_records_path_and_rise_duration(tmp_path):
 
     out = tmp_path / "bank"
     lines: list[str] = []
-    solve_bank(out, 2, seed=5, log=lines.append)  # omegas 0.805 and 0.774
-    assert len(lines) == 2 and all("success" in line for line in lines)
+    solve_bank(out, 2, seed=5, anchors=(0.8,), log=lines.append)  # omegas 0.805 and 0.774
+    rises = [line for line in lines if line.startswith("rise")]
+    assert len(rises) == 2 and all("success" in line for line in rises)
+    assert [line.split(":")[0] for line in lines if line.startswith("anchor")] == [
+        "anchor omega 0.8"]
     lines.clear()
-    solve_bank(out, 2, seed=5, log=lines.append)
-    assert lines == []  # both on disk: nothing solved again
+    solve_bank(out, 2, seed=5, anchors=(0.8,), log=lines.append)
+    assert lines == []  # both on disk: nothing solved again, no anchor either
     bank = bank_from_solutions(out, rate=100.0, noise=0.002, seed=0)
     assert len(bank) == 2 and bank.X.shape == (2, 60)
     np.testing.assert_allclose(sorted(bank.omega), [0.774, 0.805], atol=1e-3)
