@@ -189,7 +189,11 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
     out = Path(out)
     (out / "solutions").mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
-    if not config_path.exists():  # a resumed bank keeps the record of how it was begun
+    if config_path.exists():  # a resumed bank keeps the record of how it was begun, and grows
+        record = json.loads(config_path.read_text())
+        if n > record.get("n", 0):
+            config_path.write_text(json.dumps({**record, "n": n}, indent=1))
+    else:
         config_path.write_text(json.dumps({
             "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
             "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
