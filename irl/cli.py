@@ -124,8 +124,9 @@ def evaluate_human_main(argv: Sequence[str] | None = None, prog: str | None = No
     p.add_argument("--alpha", type=float, default=0.01,
                    help="misspecification test level: trials with p < alpha are flagged")
     p.add_argument("--timing", action="store_true",
-                   help="give every method the trial's rise duration too (5-95 %% of the rise); "
-                        "needs a --bank with durations, e.g. from scripts/optimal_bank.py")
+                   help="give every method the trial's rise duration too (movement onset to "
+                        "95 %% of the rise); needs a --bank with durations, e.g. from "
+                        "scripts/optimal_bank.py")
     a = p.parse_args(argv)
     if not 0 < a.alpha < 1:
         p.error(f"--alpha must be in (0, 1), got {a.alpha}")
