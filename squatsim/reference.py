@@ -22,6 +22,7 @@ from comtraj import (
     Episode,
     SimulationBank,
     TrajectoryError,
+    area,
     observe,
     resample_x_of_y,
     rise_duration,
@@ -117,9 +118,6 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
     duration and mean absolute difference of the normalised path between the limits.
     """
     from scipy.stats import spearmanr
-
-    from comtraj import resample_x_of_y
-    from comtraj.metrics import area
 
     task = dict(WELL_POSED_TASK if task is None else task)
     config = config or OptimalConfig(**WELL_POSED_PHYSICS)
@@ -296,8 +294,6 @@ def lean_study(omegas: tuple[float, ...] = (0.0, 0.5, 1.0),
     the MTP capped at each of ``caps`` (m, :attr:`OptimalConfig.max_com_x`) against the free
     optimum, from the noise-free start. Per (omega, cap): return, its effort and safety parts,
     rise duration, peak lean, normalised area and total torque of the replay."""
-    from comtraj.metrics import area
-
     task = dict(WELL_POSED_TASK if task is None else task)
     config = config or OptimalConfig(**WELL_POSED_PHYSICS)
     rows = []
