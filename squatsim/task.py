@@ -146,7 +146,13 @@ class SquatTask:
 
 #: The candidate well-posed task of issue 11 (docs/deviations.md S14-S17): a cost per step that
 #: never pays to wait, a squared effort, a weak height term; with the foot-support physics
-#: :data:`WELL_POSED_PHYSICS`. Not yet the env's default.
+#: :data:`WELL_POSED_PHYSICS`.
 WELL_POSED_TASK = {"reward": "cost", "effort_power": 2.0, "height_weight": 0.1}
-#: Simulator options of the candidate task: a foot on the floor and a push that resists rising.
+#: Simulator options of the well-posed task: a foot on the floor and a push that resists rising.
 WELL_POSED_PHYSICS = {"support": "foot", "backward_push": True}
+#: The thesis's task as printed (eqs. 12-14, a pinned MTP joint with a fixed torque limit).
+THESIS_TASK = {"reward": "thesis", "effort_power": 1.0, "height_weight": 1.0}
+THESIS_PHYSICS = {"support": "thesis", "backward_push": False}
+#: Env keyword arguments of each named task (``--task`` of the commands that train or solve).
+TASKS = {"well-posed": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS},
+         "thesis": {**THESIS_TASK, **THESIS_PHYSICS}}

@@ -34,6 +34,7 @@ import numpy as np
 
 from comtraj import omega_folder
 from squatsim.solver import SolverConfig
+from squatsim.task import TASKS
 
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
 SOLVERS = ("per-omega", "conditioned")
@@ -147,19 +148,25 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
 
 
 def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega",
-               pool_radius: float | None = None
+               pool_radius: float | None = None, task: str | None = None
                ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
     """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
-    policy pool belongs to the per-omega solver only (0 for the conditioned one)."""
+    policy pool belongs to the per-omega solver only (0 for the conditioned one). ``task`` (a
+    key of :data:`squatsim.task.TASKS`) writes that task's env options into the solver config,
+    so the dataset records them; ``None`` keeps the preset's (the env's defaults)."""
     if preset not in PRESETS:
         raise OptionError(f"--preset: unknown preset {preset!r} (choose from "
                           f"{', '.join(PRESETS)})")
+    if task is not None and task not in TASKS:
+        raise OptionError(f"--task: unknown task {task!r} (choose from {', '.join(TASKS)})")
     p = PRESETS[preset]
     if steps is not None and steps < 1:
         raise OptionError(f"--steps: must be >= 1, got {steps}")
     if steps is None and solver_kind == "conditioned":
         steps = p.conditioned_steps
     solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
+    if task is not None:
+        solver = replace(solver, env_kwargs={**TASKS[task], **solver.env_kwargs})
     if solver_kind == "conditioned":
         pool_radius = 0.0
     elif pool_radius is None:
@@ -396,12 +403,14 @@ def generate_templates(
     show_progress: bool = True,
     solver: str = "per-omega",
     pool_radius: float | None = None,
+    task: str | None = "well-posed",
 ) -> dict:
     """Run every unfinished unit; returns a summary. Options are checked before any work.
 
     ``solver`` is ``"per-omega"`` (one training per unit, Algorithm 4) or ``"conditioned"``
     (one omega-conditioned training per trial, evaluated at every omega). ``pool_radius``
-    (per-omega only; default the preset's) sets the policy pool; 0 turns it off.
+    (per-omega only; default the preset's) sets the policy pool; 0 turns it off. ``task``
+    names the task trained in (:data:`squatsim.task.TASKS`; ``None``: the env's defaults).
     """
     from tqdm import tqdm
 
@@ -410,7 +419,7 @@ def generate_templates(
     root = Path(root)
     solver_kind = solver
     omegas, trials, solver_cfg, pool_radius = run_config(preset, omegas, trials, steps,
-                                                         solver_kind, pool_radius)
+                                                         solver_kind, pool_radius, task)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
     prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)

@@ -49,6 +49,9 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                         help="per-omega solver: a unit may use the same trial's policy trained "
                              "at an omega this close if it earns more of the unit's own reward "
                              "(default: preset's, 0.1; 0 = each unit's own policy)")
+    parser.add_argument("--task", default="well-posed", choices=("well-posed", "thesis"),
+                        help="the task trained in: the well-posed task (default; "
+                             "docs/deviations.md S14-S17) or the thesis's as printed")
     options.add_workers(parser, None)
     options.add_backend(parser)
     options.add_seed(parser)
@@ -61,7 +64,8 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
         summary = generate_templates(
             args.out, preset=args.preset, omegas=args.omegas, trials=args.trials,
             steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
-            show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius)
+            show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius,
+            task=args.task)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
