@@ -56,9 +56,9 @@ class SquatBatch:
         perturbation_gain: float = 30.0,
         joint_damping: float = 0.0,
         omega_range: tuple[float, float] | None = None,
-        support: str = "thesis",
+        support: str = "foot",
         friction: float | None = None,
-        backward_push: bool = False,
+        backward_push: bool = True,
     ) -> None:
         if omega_range is not None:
             low, high = (float(v) for v in omega_range)

@@ -46,9 +46,9 @@ class BatchedSquatSim:
         perturbation_gain: float = 30.0,
         timestep: float = TIMESTEP,
         joint_damping: float = 0.0,
-        support: str = "thesis",
+        support: str = "foot",
         friction: float | None = None,
-        backward_push: bool = False,
+        backward_push: bool = True,
     ) -> None:
         if frame_skip < 1:
             raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")

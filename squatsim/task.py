@@ -24,23 +24,24 @@ SAFE_COM_X_FEET = 1.0
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """Reward weights and termination thresholds (defaults follow the thesis, section 5.2).
+    """Reward weights and termination thresholds: the well-posed task by default (S14-S16),
+    the thesis's (section 5.2) with ``TaskConfig(**THESIS_TASK)``.
 
     ``fail_abs_height=True`` is the documented fix of eq. 14: the fail reward is
     ``fail_base - fail_height * |h_hat|`` so that failing lower costs more; ``False`` gives the
     thesis's literal ``fail_base - fail_height * h_hat`` (which pays a policy to fall).
 
-    ``reward="thesis"`` (default) is eq. 13-14 as printed, ``h_hat - omega * effort + (1 -
+    ``reward="thesis"`` is eq. 13-14 as printed, ``h_hat - omega * effort + (1 -
     omega) * COM_x / scale``, whose steps *pay* in a forward lean, so waiting can pay.
-    ``reward="cost"`` makes every running step cost something, so that waiting never pays:
+    ``reward="cost"`` (default) makes every running step cost something, so that waiting never pays:
     ``height_weight * min(h_hat, 0) - omega * effort - (1 - omega) * max(0, safe_com_x - COM_x)
     / scale``, the safety term being the forward lean *missing* to ``safe_com_x``.
-    ``effort_power=2`` squares the effort term. See docs/deviations.md S14-S16.
+    ``effort_power=2`` (default) squares the effort term. See docs/deviations.md S14-S16.
     """
 
     omega: float = 0.5
-    reward: str = "thesis"
-    height_weight: float = 1.0  # weight of h_hat in the running reward (eq. 14: 1)
+    reward: str = "cost"
+    height_weight: float = 0.1  # weight of h_hat in the running reward (eq. 14: 1)
     safe_com_x: float | None = None  # metres ahead of the MTP; None = SAFE_COM_X_FEET foot lengths
     success_reward: float = 1000.0
     fail_base: float = -100.0
@@ -48,7 +49,7 @@ class TaskConfig:
     fail_abs_height: bool = True
     com_x_scale: float | None = None  # metres; None = the body's foot length (0.26 m)
     effort_scale: float = 1.0  # normalised torque norm (per joint, RMS) that costs 1 per step
-    effort_power: float = 1.0  # 1: the norm of eq. 13; 2: its square (smooth, convex)
+    effort_power: float = 2.0  # 2: the square of eq. 13's norm (smooth, convex); 1: the norm
     success_height: float = 0.99
     success_speed: float = 0.1
     head_fail_fraction: float = 0.5
@@ -144,9 +145,9 @@ class SquatTask:
         return reward, code, terms
 
 
-#: The candidate well-posed task of issue 11 (docs/deviations.md S14-S17): a cost per step that
-#: never pays to wait, a squared effort, a weak height term; with the foot-support physics
-#: :data:`WELL_POSED_PHYSICS`.
+#: The well-posed task of issue 11, the env's default (docs/deviations.md S14-S17): a cost per
+#: step that never pays to wait, a squared effort, a weak height term; with the foot-support
+#: physics :data:`WELL_POSED_PHYSICS`.
 WELL_POSED_TASK = {"reward": "cost", "effort_power": 2.0, "height_weight": 0.1}
 #: Simulator options of the well-posed task: a foot on the floor and a push that resists rising.
 WELL_POSED_PHYSICS = {"support": "foot", "backward_push": True}

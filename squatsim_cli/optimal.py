@@ -46,8 +46,8 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     parser.add_argument("--body-mass", type=float, default=None, help="mass (kg)")
     parser.add_argument("--sex", choices=("male", "female"), default="male")
     parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed",
-                        help="the candidate well-posed task (docs/deviations.md S14-S17) or "
-                             "the thesis's literal reward and pinned joint")
+                        help="the well-posed task (the env's default, docs/deviations.md "
+                             "S14-S17) or the thesis's literal reward and pinned joint")
     options.add_seed(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)

@@ -53,7 +53,7 @@ def test_chain_terms_com_matches_planar_kinematics():
 
 def test_simulator_ground_reaction_equals_the_equations_of_motion():
     n = 32
-    sim = BatchedSquatSim(n, OTHER_BODY, frame_skip=1, support="foot")
+    sim = BatchedSquatSim(n, OTHER_BODY, frame_skip=1, support="foot", backward_push=False)
     rng = np.random.default_rng(1)
     q = rng.uniform([-0.3, 0, -0.4], [1.2, 2.7, 2.4], (n, 3))
     qd = rng.uniform(-3, 3, (n, 3))

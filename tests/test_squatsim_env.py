@@ -18,6 +18,7 @@ from squatsim.task import (
     NONFINITE,
     RUNNING,
     SUCCESS,
+    THESIS_TASK,
     TIME_LIMIT,
     SquatTask,
     TaskConfig,
@@ -59,12 +60,14 @@ def test_seeded_determinism():
 def test_pickled_env_continues_identically():
     env = SquatToStandEnv(omega=0.4)
     env.reset(seed=1)
+    push = np.array([0.0, -0.2, -0.2], dtype=np.float32)  # extends knee and hip, feet stay down
     for _ in range(2):
-        env.step(np.full(3, 0.2, dtype=np.float32))
+        env.step(push)
     clone = pickle.loads(pickle.dumps(env))
     for _ in range(3):
-        a = env.step(np.full(3, 0.2, dtype=np.float32))
-        b = clone.step(np.full(3, 0.2, dtype=np.float32))
+        a = env.step(push)
+        b = clone.step(push)
+        assert not a[2]
         np.testing.assert_array_equal(a[0], b[0])
         assert a[1] == b[1]
 
@@ -82,11 +85,13 @@ def test_start_pose_com_over_mtp():
 def test_info_has_every_reward_term_and_they_sum_to_the_reward():
     env = SquatToStandEnv(omega=0.3)
     env.reset(seed=0)
-    _, reward, term, _, info = env.step(np.array([0.5, 0.5, 0.5], dtype=np.float32))
+    action = np.array([0.0, -0.5, -0.5], dtype=np.float32)
+    _, reward, term, _, info = env.step(action)
     assert not term
     terms = ["reward_height", "reward_effort", "reward_safety", "reward_terminal"]
     assert reward == pytest.approx(sum(info[k] for k in terms))
-    assert info["torque"] == pytest.approx(0.5 * np.array(REFERENCE_BODY.torque_limits))
+    assert all(info[k] < 0 for k in terms[:3])  # the default (cost) task: no running term pays
+    assert info["torque"] == pytest.approx(action * np.array(REFERENCE_BODY.torque_limits))
     for key in ("com", "com_velocity", "perturbation_force", "time"):
         assert key in info
 
@@ -101,7 +106,7 @@ def _evaluate(task, *, q=(0.5, 1.5, 1.5), com=(0.05, 0.8), vel=(0.0, 0.2), head=
 
 
 def test_running_reward_is_height_minus_ecological_cost():
-    task = SquatTask(TaskConfig(omega=0.3), REFERENCE_BODY)
+    task = SquatTask(TaskConfig(omega=0.3, **THESIS_TASK), REFERENCE_BODY)  # eq. 13-14 as printed
     reward, code, terms = _evaluate(task)
     h_hat = 0.8 / standing_com_height(REFERENCE_BODY) - 1
     effort = np.linalg.norm([0.5, -0.5, 0.0]) / np.sqrt(3)
@@ -110,8 +115,8 @@ def test_running_reward_is_height_minus_ecological_cost():
     assert reward[0] == pytest.approx(h_hat - ec)
     assert terms["reward_effort"][0] == pytest.approx(-0.3 * effort)
     # omega really trades the terms: at 1 only effort counts, at 0 only the lean
-    r1 = _evaluate(SquatTask(TaskConfig(omega=1.0), REFERENCE_BODY))[2]
-    r0 = _evaluate(SquatTask(TaskConfig(omega=0.0), REFERENCE_BODY))[2]
+    r1 = _evaluate(SquatTask(TaskConfig(omega=1.0, **THESIS_TASK), REFERENCE_BODY))[2]
+    r0 = _evaluate(SquatTask(TaskConfig(omega=0.0, **THESIS_TASK), REFERENCE_BODY))[2]
     assert r1["reward_safety"][0] == 0 and r1["reward_effort"][0] < 0
     assert r0["reward_effort"][0] == 0 and r0["reward_safety"][0] > 0
 

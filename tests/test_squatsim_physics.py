@@ -11,7 +11,7 @@ from squatsim.vec_env import make_vec_env
 
 
 def _moving_sim(gain=30.0, n=1):
-    sim = BatchedSquatSim(n, perturbation_gain=gain)
+    sim = BatchedSquatSim(n, perturbation_gain=gain, backward_push=False)  # eq. 12 as printed
     q = squat_pose(REFERENCE_BODY, 1.6, 1.4)
     sim.set_state(slice(None), q, np.array([0.3, -1.2, -0.8]))
     sim.forward()

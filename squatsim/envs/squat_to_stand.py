@@ -14,11 +14,14 @@ from squatsim.task import RUNNING, TaskConfig
 
 
 class SquatToStandEnv(gym.Env):
-    """A planar 3-segment body pinned at the MTP joint rises from a squat while a backward force
-    proportional to its upward COM velocity pushes it (``F = -gain * m * dy_com/dt``, eq. 12).
+    """A planar 3-segment body on its feet rises from a squat while a backward force proportional
+    to its upward COM velocity pushes it (``F = -gain * m * dy_com/dt``, eq. 12).
 
-    The reward is thesis eq. 14 with the ecological cost of eq. 13,
-    ``EC = omega * |u| - (1 - omega) * COM_x``: omega trades effort against forward lean (safety).
+    The default is the well-posed task (docs/deviations.md S14-S17): every running step costs,
+    ``0.1 * min(h_hat, 0) - omega * |a|^2 / 3 - (1 - omega) * max(0, safe_com_x - COM_x) / scale``,
+    the feet can only push on the floor (``support="foot"``) and the push resists rising only.
+    The thesis's task as printed (eq. 14 with ``EC = omega |u| - (1 - omega) COM_x``, a pinned
+    MTP joint, eq. 12's sign) is ``SquatToStandEnv(**squatsim.task.TASKS["thesis"])``.
 
     ## Observation (float32, shape (6,), or (7,) with ``omega_range``)
     | idx | quantity                                   | unit  |
@@ -35,9 +38,10 @@ class SquatToStandEnv(gym.Env):
     ## Reward (every term is in ``info``)
     | case      | reward                                  | info key          |
     |-----------|-----------------------------------------|-------------------|
-    | running   | ``h_hat``                               | reward_height     |
-    |           | ``- omega * |a|_2 / sqrt(3) / effort_scale`` | reward_effort |
-    |           | ``+ (1 - omega) * COM_x / com_x_scale`` | reward_safety     |
+    | running   | ``height_weight * min(h_hat, 0)``       | reward_height     |
+    |           | ``- omega * (|a|_2 / sqrt(3) / effort_scale) ** effort_power`` | reward_effort |
+    |           | ``- (1 - omega) * max(0, safe_com_x - COM_x) / com_x_scale`` | reward_safety |
+    | (thesis)  | ``h_hat``, the same effort, ``+ (1 - omega) * COM_x / com_x_scale`` | as above |
     | success   | ``success_reward`` (1000)               | reward_terminal   |
     | failure   | ``fail_base - fail_height * |h_hat|``   | reward_terminal   |
 
@@ -62,13 +66,13 @@ class SquatToStandEnv(gym.Env):
     | com_x_scale         | foot length      | metres of COM_x worth 1 in the cost            |
     | effort_scale        | 1.0              | normalised torque norm worth 1 in the cost     |
     | success_reward, fail_base, fail_height, fail_abs_height | 1000, -100, 400, True | TaskConfig |
-    | reward              | "thesis"         | eq. 14 as printed; "cost": no step pays (S14)  |
+    | reward              | "cost"           | no step pays (S14); "thesis": eq. 14 as printed |
     | safe_com_x          | foot length      | with "cost": lean (m) beyond which safety costs 0 |
-    | effort_power        | 1                | 1: the norm of eq. 13; 2: its square (S15)     |
-    | height_weight       | 1                | weight of h_hat in the running reward (S14)    |
-    | support             | "thesis"         | pinned MTP, +-limit; "foot": COP in the foot (S17) |
+    | effort_power        | 2                | 2: the square of eq. 13's norm (S15); 1: the norm |
+    | height_weight       | 0.1              | weight of h_hat in the running reward (thesis: 1) |
+    | support             | "foot"           | COP in the foot (S17); "thesis": pinned, +-limit |
     | friction            | None             | "foot" only: feet slide if abs(Fx) > friction*Fz |
-    | backward_push       | False            | True: the push resists rising only (S16)       |
+    | backward_push       | True             | the push resists rising only (S16); False: eq. 12 |
     | joint_damping       | 0.0              | passive joint damping (N m s/rad)              |
     | render_mode         | None             | ``"rgb_array"`` for side-view frames            |
     | width, height       | 480, 480         | frame size in pixels                           |
@@ -99,13 +103,13 @@ class SquatToStandEnv(gym.Env):
         fail_abs_height: bool = True,
         com_x_scale: float | None = None,
         effort_scale: float = 1.0,
-        reward: str = "thesis",
+        reward: str = "cost",
         safe_com_x: float | None = None,
-        effort_power: float = 1.0,
-        height_weight: float = 1.0,
-        support: str = "thesis",
+        effort_power: float = 2.0,
+        height_weight: float = 0.1,
+        support: str = "foot",
         friction: float | None = None,
-        backward_push: bool = False,
+        backward_push: bool = True,
         joint_damping: float = 0.0,
         render_mode: str | None = None,
         width: int = 480,
