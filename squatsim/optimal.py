@@ -147,9 +147,10 @@ class OptimalSolver:
             return tried[k]
 
         best = attempt(steps, guess)
-        # pattern search on the step count: coarse strides from a cold start, a walk by single
-        # steps when a neighbouring solution (another omega or start) already put it close
-        for stride in ((8, 4, 2, 1) if guess is None else (1,)):
+        # pattern search on the step count: coarse strides from a cold start, strides of 2 and 1
+        # when a neighbouring solution (another omega or start) already put it close (single
+        # steps alone stall in worse local optima at omega 0.5-0.7, docs/results.md)
+        for stride in ((8, 4, 2, 1) if guess is None else (2, 1)):
             improved = True
             while improved:
                 improved = False

@@ -18,7 +18,7 @@ from squatsim.solver import (
     evaluate_policy,
     train_conditioned_policy,
 )
-from squatsim.task import TaskConfig
+from squatsim.task import TASKS, TaskConfig
 from squatsim.templates import OptionError, generate_templates, prepare_dataset
 from squatsim.vec_env import make_vec_env
 
@@ -70,9 +70,10 @@ def test_vec_env_draws_a_distinct_omega_per_body():
 
 @pytest.mark.slow
 def test_one_conditioned_policy_stands_up_at_both_ends_and_fills_a_bank(tmp_path):
-    # 5 s: at omega 0 the forward-lean reward makes slow rises pay (gamma 1), so 3 s times out
+    # the thesis's task (PPO does not yet learn the well-posed default at this budget); 5 s: at
+    # omega 0 its forward-lean reward makes slow rises pay (gamma 1), so 3 s times out
     small = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5,
-                 env_kwargs={"start_depth": 0.5, "time_limit": 5.0})
+                 env_kwargs={"start_depth": 0.5, "time_limit": 5.0, **TASKS["thesis"]})
     config = SolverConfig(total_steps=200_000, **small)
     root = tmp_path / "cond"
     prepare_dataset(root, (0.0, 1.0), 1, config, 0, "conditioned")
