@@ -196,3 +196,45 @@ def write_rows(path: Path, rows: list[dict]) -> None:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+
+
+def replay_top_episodes(dataset: TemplateDataset, env_kwargs: dict) -> list[dict]:
+    """Each unit's top-k episodes replayed open loop (their recorded torques, from their own
+    seeded start) in the env made with ``env_kwargs``: what those actions earn in that task.
+
+    Per unit: the recorded top-k mean return, the replayed mean return and success rate, the
+    mean number of steps before the replay ended, and its termination reasons. Replayed in the
+    task they were recorded in, the returns repeat the recorded ones (a check of the replay).
+    """
+    from squatsim.envs.squat_to_stand import SquatToStandEnv
+
+    rows = []
+    for unit in dataset.usable_units:
+        episodes = unit.episodes()
+        env = SquatToStandEnv(omega=unit.omega, **env_kwargs)
+        limits = np.asarray(env.body.torque_limits, dtype=float)
+        returns, successes, steps, reasons = [], [], [], {}
+        for i in unit.processed()["topk_index"]:
+            ep = episodes[i]
+            env.reset(seed=ep.seed)
+            total, info, k = 0.0, {}, 0
+            for torque in ep.torque[1:]:
+                _, reward, terminated, _, info = env.step((torque / limits).astype(np.float32))
+                total, k = total + reward, k + 1
+                if terminated:
+                    break
+            returns.append(total)
+            successes.append(bool(info.get("success", False)))
+            steps.append(k)
+            reason = info.get("termination_reason", "unfinished")
+            reasons[reason] = reasons.get(reason, 0) + 1
+        rows.append({"omega": unit.omega, "trial": unit.trial,
+                     "recorded_return": float(np.mean([episodes[i].episode_return
+                                                       for i in unit.processed()["topk_index"]])),
+                     "replayed_return": float(np.mean(returns)),
+                     "replayed_success": float(np.mean(successes)),
+                     "replayed_steps": float(np.mean(steps)),
+                     "recorded_steps": float(np.mean([len(episodes[i].time) - 1 for i in
+                                                      unit.processed()["topk_index"]])),
+                     "termination_reasons": reasons})
+    return rows

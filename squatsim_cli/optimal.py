@@ -1,5 +1,5 @@
 """Commands of the reference optimal-control solver: ``optimal templates``, ``optimal bank``,
-``optimal study``."""
+``optimal study``, ``optimal gap``."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from squatsim_cli import options
 
@@ -178,8 +179,9 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         return 0
 
     if args.task == "thesis":
-        result = tradeoff_study(task={}, config=OptimalConfig(support="thesis",
-                                                              backward_push=False))
+        from squatsim.task import THESIS_PHYSICS, THESIS_TASK
+
+        result = tradeoff_study(task=THESIS_TASK, config=OptimalConfig(**THESIS_PHYSICS))
     else:
         result = tradeoff_study()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -188,4 +190,69 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     for key, value in result["summary"].items():
         print(f"{key}: {value:.3f}" if isinstance(value, float) else f"{key}: {value}")
     print(f"wrote {args.out / 'study.json'}")
+    return 0
+
+
+GAP = """\
+A template dataset's top-10 returns against the optimum of the task, per omega.
+
+Each unit's top-10 episodes are replayed open loop (their recorded torques, from their own
+seeded start) in the env of --task; the table gives, per omega, the mean recorded return,
+the mean replayed return and success, and the optimum's return from --study (the output of
+squatsim optimal study on the same task). Replayed in the task they were recorded in, the
+returns repeat the recorded ones.
+Example: squatsim optimal gap --templates data/templates-quick --study
+         results/optimal-study/study.json --out results/ppo-gap/old-templates.json
+"""
+
+
+def gap(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim optimal gap`` (``scripts/ppo_gap.py``)."""
+    parser = options.parser(prog, GAP)
+    parser.add_argument("--templates", type=Path, required=True, help="template dataset")
+    parser.add_argument("--study", type=Path, required=True,
+                        help="study.json of squatsim optimal study (the optimum per omega)")
+    parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed",
+                        help="the task the episodes are replayed in")
+    parser.add_argument("--time-limit", default="8", help="which of the study's time limits")
+    options.add_out(parser, required=True)
+    args = parser.parse_args(argv)
+    import numpy as np
+
+    from comtraj import DatasetError, load_dataset
+    from comtraj.dataset import atomic_file
+    from squatsim.analysis import replay_top_episodes
+    from squatsim.task import TASKS
+
+    try:
+        ds = load_dataset(args.templates)
+        study = json.loads(args.study.read_text())
+        optimum = {round(r["omega"], 6): r["env_return"]
+                   for r in study["rows"][args.time_limit]}
+    except (DatasetError, OSError, ValueError, KeyError, TypeError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    rows = replay_top_episodes(ds, TASKS[args.task])
+    table = []
+    for w in sorted({r["omega"] for r in rows}):
+        mine = [r for r in rows if r["omega"] == w]
+        table.append({"omega": w, "units": len(mine),
+                      "recorded_return": float(np.mean([r["recorded_return"] for r in mine])),
+                      "replayed_return": float(np.mean([r["replayed_return"] for r in mine])),
+                      "replayed_success": float(np.mean([r["replayed_success"] for r in mine])),
+                      "replayed_steps": float(np.mean([r["replayed_steps"] for r in mine])),
+                      "optimal_return": optimum.get(round(w, 6), float("nan"))})
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(args.out) as fh:
+        json.dump({"templates": str(args.templates), "study": str(args.study),
+                   "task": args.task, "env_kwargs": TASKS[args.task], "table": table,
+                   "units": rows}, fh, indent=1)
+    print("| omega | recorded top-10 return | replayed in task | replayed success | "
+          "steps replayed | optimum |")
+    print("|---|---|---|---|---|---|")
+    for t in table:
+        print(f"| {t['omega']:.1f} | {t['recorded_return']:.1f} | {t['replayed_return']:.1f} | "
+              f"{t['replayed_success']:.2f} | {t['replayed_steps']:.1f} | "
+              f"{t['optimal_return']:.2f} |")
+    print(f"wrote {args.out}")
     return 0

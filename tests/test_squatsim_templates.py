@@ -129,3 +129,27 @@ def test_close_omegas_get_their_own_policy_folder_and_seed():
     grid = plan_units([0.0, 0.3], 2, base_seed=7)
     assert [u.seed for u in grid] == [8, 9, 30_008, 30_009]  # the grid keeps its seeds
     assert policy_dir(Path("r"), grid[2]).parent.name == "omega_0.30"
+
+
+def test_replayed_top_episodes_repeat_their_return_in_their_own_task_only(tmp_path):
+    """Recorded torques replayed from the recorded seed earn the recorded return in the task
+    they were played in, and something else in another task."""
+    from dataclasses import replace
+
+    from squatsim.analysis import replay_top_episodes
+    from squatsim.rollout import simulate
+    from squatsim.task import TASKS
+
+    # a PD push towards standing, stopped by a short time limit while the COM still rises
+    thesis = {**TASKS["thesis"], "time_limit": 0.3}
+    records = simulate(4, lambda o: np.clip(-2 * o[:3] - 0.3 * o[3:6], -1, 1),
+                       {"omega": 0.4, **thesis}, seed=11)
+    # marked successful so that the unit has top-k episodes; the replay reads only torque, seed
+    write_manifest(tmp_path, {"source": "test"})
+    write_unit(tmp_path, 0.4, 1, [replace(r, success=True) for r in records], top_k=3)
+    ds = load_dataset(tmp_path)
+    same = replay_top_episodes(ds, thesis)[0]
+    assert same["replayed_return"] == pytest.approx(same["recorded_return"], abs=1e-9)
+    assert same["replayed_steps"] == same["recorded_steps"]
+    other = replay_top_episodes(ds, {**TASKS["well-posed"], "time_limit": 0.3})[0]
+    assert abs(other["replayed_return"] - other["recorded_return"]) > 1.0
