@@ -29,7 +29,7 @@ def evaluate_irl_main(argv: Sequence[str] | None = None, prog: str | None = None
     from irl.study import PRESETS
 
     p = _parser(prog, evaluate_irl_main,
-                "squatsim irl --templates data/templates-quick --out runs/irl --workers 2")
+                "squatsim irl --templates data/templates-optimal --out runs/irl --workers 2")
     p.add_argument("--templates", type=Path, required=True, help="template dataset directory")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
@@ -98,7 +98,7 @@ def evaluate_human_main(argv: Sequence[str] | None = None, prog: str | None = No
     from irl.study import PRESETS
 
     p = _parser(prog, evaluate_human_main,
-                "squatsim human data/demo-subjects/*.csv --templates data/templates-quick "
+                "squatsim human data/demo-subjects/*.csv --templates data/templates-optimal "
                 "--model runs/irl/irl_dann.pt --out runs/subjects")
     p.add_argument("files", nargs="+", type=Path, help="subject CSV files")
     p.add_argument("--templates", type=Path, required=True)

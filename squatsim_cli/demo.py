@@ -10,14 +10,16 @@ from pathlib import Path
 from squatsim_cli import options
 
 ROOT = Path(__file__).resolve().parent.parent
-CACHED_TEMPLATES = ROOT / "data" / "templates-quick"
+CACHED_TEMPLATES = ROOT / "data" / "templates-optimal"
 CACHED_SUBJECTS = ROOT / "data" / "demo-subjects"
 
 DEMO = """\
 The main job on small defaults: the whole chain from templates to omega estimates.
 
-1. templates: the cached quick-preset set in data/templates-quick (or --templates DIR, or
-   --fresh to train them now with the quick preset, about 20 min on 2 cores);
+1. templates: the cached set in data/templates-optimal, the reference optimal-control solver's
+   rises in the well-posed task at omega 0, 0.1, ..., 1 from 3 start poses each (or --templates
+   DIR, or --fresh to solve them now, about 20 min on one core; --fresh --ppo trains the quick
+   PPO preset instead, about 30 min on 2 cores, which does not yet learn the well-posed task);
 2. IRL-TM and IRL-DANN on them (fast preset), with figures and metrics.json;
 3. omega estimates for the demo subjects (data/demo-subjects: simulated people at known omegas,
    100 Hz, measurement noise, other body sizes; with --fresh they are simulated anew);
@@ -28,11 +30,19 @@ Example: squatsim demo --out runs/demo
 
 
 def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None = None,
-             fresh: bool = False, workers: int = 2, seed: int = 0) -> int:
+             fresh: bool = False, ppo: bool = False, workers: int = 2, seed: int = 0) -> int:
     """The demo's steps (see ``DEMO``); returns the exit status."""
     from irl.cli import evaluate_human, evaluate_irl
 
-    if fresh:
+    if fresh and not ppo:
+        from squatsim.reference import write_optimal_templates
+        from squatsim.subjects import simulate_optimal_subjects
+
+        templates = templates or out / "templates"
+        write_optimal_templates(templates, seed=seed)
+        subjects = subjects or out / "subjects"
+        simulate_optimal_subjects(subjects, seed=seed)
+    elif fresh:
         from squatsim.subjects import simulate_subjects
         from squatsim.templates import OptionError, generate_templates
 
@@ -72,9 +82,12 @@ def main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--subjects", type=Path, default=None,
                         help=f"subject CSV folder (default: {CACHED_SUBJECTS.relative_to(ROOT)})")
     parser.add_argument("--fresh", action="store_true",
-                        help="train the quick-preset templates and simulate the subjects now")
+                        help="solve the templates and simulate the subjects now")
+    parser.add_argument("--ppo", action="store_true",
+                        help="with --fresh: train quick-preset PPO templates instead and let "
+                             "their policies play the subjects")
     options.add_workers(parser, 2)
     options.add_seed(parser)
     args = parser.parse_args(argv)
     return run_demo(args.out, templates=args.templates, subjects=args.subjects,
-                    fresh=args.fresh, workers=args.workers, seed=args.seed)
+                    fresh=args.fresh, ppo=args.ppo, workers=args.workers, seed=args.seed)

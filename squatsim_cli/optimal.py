@@ -201,7 +201,7 @@ seeded start) in the env of --task; the table gives, per omega, the mean recorde
 the mean replayed return and success, and the optimum's return from --study (the output of
 squatsim optimal study on the same task). Replayed in the task they were recorded in, the
 returns repeat the recorded ones.
-Example: squatsim optimal gap --templates data/templates-quick --study
+Example: squatsim optimal gap --templates data/templates-thesis-quick --study
          results/optimal-study/study.json --out results/ppo-gap/old-templates.json
 """
 
