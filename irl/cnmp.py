@@ -1,4 +1,4 @@
-"""CNMP data augmentation (thesis section 5.8.1; FACTS.md section 4).
+"""CNMP data augmentation (thesis section 5.8.1).
 
 One conditional neural movement primitive per omega models ``x`` (horizontal COM, normalised)
 as a function of the phase ``t`` = normalised height in [0, 1] (the resampling grid of
@@ -35,7 +35,8 @@ from irl._torch import seed_all, to_tensor
 
 @dataclass(frozen=True)
 class CNMPConfig:
-    """CNMP hyper-parameters (defaults: FACTS.md section 4, with mini-batches and lr 1e-3)."""
+    """CNMP hyper-parameters (the reference implementation's sizes, with mini-batches and lr 1e-3;
+    docs/deviations.md)."""
 
     hidden: int = 128
     max_context: int = 5
