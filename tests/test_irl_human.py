@@ -80,6 +80,7 @@ def test_estimates_with_saved_model(setup, tmp_path, capsys):
     assert len(list(csv.DictReader((tmp_path / "omega_per_trial.csv").open()))) == 12
 
 
+@pytest.mark.slow
 def test_trains_and_saves_model_without_model_arg(setup, tmp_path):
     root, _, subjects, _ = setup
     rc = evaluate_human_main(["--templates", str(root), "--out", str(tmp_path), "--preset",
@@ -105,6 +106,7 @@ def test_each_bad_file_reported_others_still_processed(setup, tmp_path, capsys, 
     assert {r["subject"] for r in rows} == {"s_low", "s_high"}
 
 
+@pytest.mark.slow
 def test_script_subprocess_several_bad_files(setup, tmp_path):
     root, model_path, subjects, _ = setup
     bads = []
@@ -231,6 +233,7 @@ def test_too_few_simulations_for_the_misspecification_test_is_one_line(setup, tm
     assert err[-1].startswith(f"error: {tiny}: the misspecification test needs more than")
 
 
+@pytest.mark.slow
 def test_timing_gives_every_method_the_rise_duration_and_needs_a_timed_bank(setup, tmp_path,
                                                                            capsys):
     root, model_path, subjects, _ = setup

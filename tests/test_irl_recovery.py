@@ -18,6 +18,7 @@ from irl.synthetic import synthetic_bank
 REPO = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_synthetic_recovery_end_to_end(tmp_path, capsys):
     out = tmp_path / "rec"
     rc = recovery_main(["--synthetic", "--preset", "smoke", "--n-train", "400", "--n-per-omega",
@@ -42,6 +43,7 @@ def test_synthetic_recovery_end_to_end(tmp_path, capsys):
     assert {"bias", "rmse", "mean_width90", "coverage90"} <= set(rows[0])
 
 
+@pytest.mark.slow
 def test_script_usage_errors(tmp_path):
     p = subprocess.run([sys.executable, "scripts/recovery.py", "--out", str(tmp_path)],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
@@ -60,6 +62,7 @@ def test_grid_bank_skips_calibration_and_distinguishability():
     assert res.confusion("tm").sum(axis=1) == pytest.approx(np.ones(3))
 
 
+@pytest.mark.slow
 def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_path):
     """Banks whose paths are pure noise but whose rise durations shrink with omega: only the
     methods given the duration recover omega; banks without durations skip them."""

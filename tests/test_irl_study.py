@@ -33,6 +33,7 @@ def test_presets():
         preset("nope")
 
 
+@pytest.mark.slow
 def test_repetition_shares_test_set_and_is_seeded(root):
     d = IRLData.from_dataset(load_dataset(root))
     cfg = preset("smoke")
@@ -61,6 +62,7 @@ def test_study_metrics(root):
     assert "IRL-DANN" in summary_table(m)
 
 
+@pytest.mark.slow
 def test_evaluate_irl_script(root, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "scripts/evaluate_irl.py", "--templates", str(root), "--out", str(out),
@@ -81,6 +83,7 @@ def test_evaluate_irl_script(root, tmp_path):
     assert (out / "irl_dann.pt").is_file() and (out / "predictions.csv").is_file()
 
 
+@pytest.mark.slow
 def test_evaluate_irl_bad_templates(tmp_path):
     cmd = [sys.executable, "scripts/evaluate_irl.py", "--templates", str(tmp_path), "--out",
            str(tmp_path / "o")]

@@ -54,6 +54,7 @@ def smoke_out(tmp_path_factory):
     return out, summary
 
 
+@pytest.mark.slow
 def test_smoke_writes_runs_config_log_and_results(smoke_out):
     out, summary = smoke_out
     assert summary["ran"] == summary["runs"] == 8
@@ -72,6 +73,7 @@ def test_smoke_writes_runs_config_log_and_results(smoke_out):
     assert len(welch) == 7 and "n/a" not in welch[1]  # 2 pairs x 3 metrics
 
 
+@pytest.mark.slow
 def test_staged_agents_switch_stage_by_global_frames(smoke_out):
     out, _ = smoke_out
     config = json.loads((out / "config.json").read_text())
@@ -85,6 +87,7 @@ def test_staged_agents_switch_stage_by_global_frames(smoke_out):
     assert len(set(stages)) > 1
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_runs(smoke_out):
     out, _ = smoke_out
     path = out / RUNS_DIR / "AC_rep00.json"
@@ -95,6 +98,7 @@ def test_rerun_skips_finished_runs(smoke_out):
     assert summary["ran"] == 0 and path.stat().st_mtime_ns == before
 
 
+@pytest.mark.slow
 def test_resume_runs_only_missing_units(smoke_out, tmp_path):
     out = tmp_path / "resume"
     out.mkdir()
@@ -110,6 +114,7 @@ def test_resume_runs_only_missing_units(smoke_out, tmp_path):
     assert summary["ran"] == 1 and (out / RUNS_DIR / "NPDAC_rep01.json").exists()
 
 
+@pytest.mark.slow
 def test_other_config_in_existing_out_is_refused(smoke_out):
     with pytest.raises(ExperimentError, match="different configuration"):
         run_experiment("smoke", smoke_out[0], workers=1, progress=False)
@@ -122,6 +127,7 @@ def load_script(name):
     return module
 
 
+@pytest.mark.slow
 def test_script_runs_from_repo_root_and_rejects_unknown_preset(tmp_path):
     res = subprocess.run(
         [sys.executable, "scripts/run_epd.py", "--preset", "huge", "--out", str(tmp_path / "o")],
@@ -178,6 +184,7 @@ def test_ray_backend_runs_the_smoke_units(tmp_path):
     assert os.path.exists(tmp_path / "ray" / "run.log")
 
 
+@pytest.mark.slow
 def test_analyse_only_rebuilds_the_results_without_training(smoke_out, tmp_path, capsys):
     out, _ = smoke_out
     records = {p: p.stat().st_mtime_ns for p in (out / RUNS_DIR).iterdir()}
@@ -265,6 +272,7 @@ def test_switch_timing_and_milestone_from_records():
     assert stage_switches({**run, "agent": "AC"}) == []
 
 
+@pytest.mark.slow
 def test_compare_script_writes_matched_tables(smoke_out, tmp_path, capsys):
     out, _ = smoke_out
     rc = load_script("compare_epd").main(

@@ -107,6 +107,7 @@ def test_a_bank_needs_conditioned_templates(tmp_path):
         simulate_bank(out, np.array([0.5]))
 
 
+@pytest.mark.slow
 def test_conditioned_templates_write_every_omega_and_resume_without_retraining(tmp_path):
     out = tmp_path / "cond"
     summary = generate_templates(out, preset="smoke", omegas=[0.0, 0.5, 1.0], workers=1,
@@ -154,6 +155,7 @@ def _fake_dataset(root, kind, trend, trials, wall):
                                                              "wall_time_s": wall})
 
 
+@pytest.mark.slow
 def test_compare_solvers_reports_trends_distances_and_the_wall_time_ratio(tmp_path):
     _fake_dataset(tmp_path / "per", "per-omega", 1.0, 2, wall=100.0)
     _fake_dataset(tmp_path / "cond", "conditioned", 0.5, 1, wall=250.0)
@@ -183,6 +185,7 @@ def test_compare_solvers_reports_trends_distances_and_the_wall_time_ratio(tmp_pa
     (["--prior", "0"], "--prior: must be >= 1"),
     ([], "give exactly one of --prior N and --omegas LIST"),
 ])
+@pytest.mark.slow
 def test_make_bank_option_errors_are_one_line(tmp_path, args, message):
     result = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_bank.py"),
                              "--templates", str(tmp_path), "--out", str(tmp_path / "b.npz"),

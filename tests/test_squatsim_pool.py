@@ -65,6 +65,7 @@ def test_pick_prefers_reliable_policies_then_the_higher_return_then_the_own():
     assert pick_policy([c(0.1, None, 0.0), c(0.0, None, 0.0)])["omega"] == 0.1
 
 
+@pytest.mark.slow
 def test_unit_takes_the_neighbour_policy_that_earns_more_of_its_own_reward(
         tmp_path, monkeypatch):
     root = tmp_path / "t"
@@ -97,6 +98,7 @@ def test_unit_takes_the_neighbour_policy_that_earns_more_of_its_own_reward(
     assert run_selection_unit(str(root), select[1], SMOKE)["policy_omega"] == 0.1
 
 
+@pytest.mark.slow
 def test_pooled_run_records_resumes_and_refuses_another_radius(tmp_path):
     out = tmp_path / "t"
     summary = generate_templates(out, preset="smoke", omegas=[0.0, 0.1], workers=2,
@@ -125,6 +127,7 @@ def test_pooled_run_records_resumes_and_refuses_another_radius(tmp_path):
                            show_progress=False)
 
 
+@pytest.mark.slow
 def test_pool_radius_zero_is_one_job_per_unit_with_its_own_policy(tmp_path):
     out = tmp_path / "t"
     generate_templates(out, preset="smoke", omegas=[0.0, 0.1], pool_radius=0.0, workers=2,
@@ -134,6 +137,7 @@ def test_pool_radius_zero_is_one_job_per_unit_with_its_own_policy(tmp_path):
     assert json.loads((out / "manifest.json").read_text())["config"]["pool_radius"] == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("value", ["1.5", "-0.1", "nan"])
 def test_bad_pool_radius_is_a_one_line_option_error(tmp_path, value):
     result = subprocess.run([sys.executable, str(ROOT / "scripts" / "generate_templates.py"),

@@ -30,6 +30,7 @@ def _script(*args, timeout=300):
     (["--backend", "slurm"], "--backend: must be 'local' or 'ray'"),
     (["--solver", "joint"], "--solver: must be one of per-omega, conditioned"),
 ])
+@pytest.mark.slow
 def test_bad_options_fail_fast_with_one_line(tmp_path, args, message):
     result = _script("--out", str(tmp_path / "t"), *args, timeout=60)
     assert result.returncode == 2
@@ -45,6 +46,7 @@ def test_unwritable_out_is_an_option_error(tmp_path):
         generate_templates(blocker / "sub", preset="smoke", show_progress=False)
 
 
+@pytest.mark.slow
 def test_smoke_run_writes_units_and_a_rerun_resumes(tmp_path):
     out = tmp_path / "templates"
     result = _script("--preset", "smoke", "--out", str(out), "--workers", "2", "--quiet")
@@ -67,6 +69,7 @@ def test_smoke_run_writes_units_and_a_rerun_resumes(tmp_path):
         generate_templates(out, preset="smoke", steps=4096, show_progress=False)
 
 
+@pytest.mark.slow
 def test_ray_backend_runs_the_same_units(tmp_path):
     ray = pytest.importorskip("ray")
     out = tmp_path / "templates"

@@ -25,6 +25,7 @@ def _steps(stdout: str) -> list[int]:
             if "steps=" in line]
 
 
+@pytest.mark.slow
 def test_render_rollout_script_writes_a_non_blank_mp4(tmp_path):
     import imageio.v3 as iio
 
@@ -45,6 +46,7 @@ def test_render_rollout_script_writes_a_non_blank_mp4(tmp_path):
     assert np.abs(frames[-1].astype(int) - frames[steps].astype(int)).mean() < 2
 
 
+@pytest.mark.slow
 def test_two_rollouts_side_by_side_from_the_same_start(tmp_path):
     import imageio.v3 as iio
 
@@ -89,6 +91,7 @@ def test_bad_options_get_one_line_naming_the_option(tmp_path, capsys, args, mess
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_template_videos_use_the_renderer(tmp_path):
     """analyse_templates.py --videos: an MP4 per omega, and lowest vs highest side by side."""
     import imageio.v3 as iio
