@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from pong.game import ACTION_NAMES  # noqa: E402
+from pong.records import CONFIG_FILE, load_runs  # noqa: E402
 
 WINDOWS = {"0-10%": (0.0, 0.1), "10-20%": (0.1, 0.2), "40-100%": (0.4, 1.0)}
 MILESTONE = 25.0  # test reward >= 25: winning about 75 % of the 50 test games (section 4.7.2)
@@ -378,7 +379,6 @@ def analyse_experiment(out: str | Path, folder: str | Path | None = None) -> dic
     """Write every figure and table for the runs in out/ into folder (default out/results/)
     and a summary. Reads only out/config.json and the run records out/runs/*.json, so it
     rebuilds the results of a finished experiment without training."""
-    from pong.experiment import CONFIG_FILE, load_runs
 
     out = Path(out)
     if not (out / CONFIG_FILE).exists():
@@ -431,7 +431,6 @@ def compare_experiments(
     Table 3 windows, Stay fraction, milestone, stage switches) and welch[_matched].csv/.md
     (the given pairs of labels, default every pair, on max test reward, mean episode length and
     Stay fraction)."""
-    from pong.experiment import load_runs
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -20,13 +20,11 @@ from tqdm import tqdm
 
 from pong.agents import AGENTS, PPOSettings
 from pong.game import PongParams
+from pong.records import CONFIG_FILE, LOG_FILE, RUNS_DIR
 from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, StageSchedule
 from pong.training import RunConfig, train_run
 
 BACKENDS = ("local", "ray")
-CONFIG_FILE = "config.json"
-RUNS_DIR = "runs"
-LOG_FILE = "run.log"
 
 
 class ExperimentError(ValueError):
@@ -306,19 +304,11 @@ def run_experiment(
     logger.info("all runs finished in %.1f s", wall)
     summary: dict[str, Any] = {"runs": len(cfgs), "ran": len(todo), "wall_s": wall}
     if analyse:
-        from pong.analysis import analyse_experiment
+        from pong.analysis import analyse_experiment  # matplotlib only where it is needed
 
         summary["analysis"] = analyse_experiment(out)
         logger.info("analysis written to %s", out)
     return summary
-
-
-def load_runs(out: str | Path) -> list[dict[str, Any]]:
-    """All finished runs in out/runs/, sorted by agent and repetition."""
-    paths = sorted((Path(out) / RUNS_DIR).glob("*_rep*.json"))
-    runs = [json.loads(p.read_text()) for p in paths]
-    order = {a: i for i, a in enumerate(AGENTS)}
-    return sorted(runs, key=lambda r: (order.get(r["agent"], 99), r["rep"]))
 
 
 def frames_per_second(runs: list[dict[str, Any]]) -> float:

@@ -12,13 +12,12 @@ import pytest
 
 from pong.analysis import first_reaching, stage_switches
 from pong.experiment import (
-    RUNS_DIR,
     ExperimentError,
     customise_config,
     experiment_config,
-    load_runs,
     run_experiment,
 )
+from pong.records import RUNS_DIR, load_runs
 from pong.staging import StageSchedule
 
 REPO = Path(__file__).resolve().parents[1]
