@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from squatsim.solver import SolverConfig
-from squatsim.templates import (
+from squatsim.units import (
     TRAINING_RECORD,
     Unit,
-    _evaluate,
-    _reporter,
-    _write_evaluated_unit,
+    evaluate_unit,
     has_training,
     policy_dir,
+    progress_reporter,
     save_training,
+    write_evaluated_unit,
 )
 
 POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
@@ -58,7 +58,7 @@ def run_training_unit(root: str, unit: Unit, solver: SolverConfig, progress=None
     pdir = policy_dir(Path(root), unit)
     model, curve, wall = train_only(unit.omega, unit.seed, solver,
                                     save_path=pdir / "policy.tmp.zip",
-                                    progress=_reporter(progress, unit))
+                                    progress=progress_reporter(progress, unit))
     save_training(pdir, model, curve, wall, unit.seed)
     return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
             "success_rate": curve[-1]["success_rate"] if curve else float("nan")}
@@ -110,10 +110,10 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
     src = policy_dir(root_path, Unit(best["omega"], unit.trial, 0))
     own = json.loads((policy_dir(root_path, unit) / TRAINING_RECORD).read_text())
     src_seed = json.loads((src / TRAINING_RECORD).read_text())["seed"]
-    episodes, other_rate = _evaluate(models[best["omega"]], unit.omega, unit.seed, solver,
+    episodes, other_rate = evaluate_unit(models[best["omega"]], unit.omega, unit.seed, solver,
                                      solver.env_kwargs)
     wall = own["wall_time_s"] + time.perf_counter() - t0
-    _write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
+    write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
         "wall_time_s": wall, "steps": own["steps"], "other_mode_success_rate": other_rate,
         "selection": {"policy_omega": best["omega"], "policy_seed": src_seed,
                       "selection_seed": SELECTION_SEED_OFFSET + unit.seed,
