@@ -24,9 +24,9 @@ from comtraj.dataset import (
     DatasetError,
     TemplateDataset,
     _now,
-    _write_json_atomic,
     atomic_file,
     read_format_json,
+    write_json_atomic,
 )
 
 BANK_FORMAT = "comtraj-simulation-bank"
@@ -181,7 +181,7 @@ class SimulationBank:
                 "n_points": self.n_points, "has_group": self.group is not None,
                 "has_duration": self.duration is not None,
                 "created": _now(), "meta": self.meta}
-        _write_json_atomic(_meta_path(path), info)
+        write_json_atomic(_meta_path(path), info)
         arrays = {"omega": self.omega, "X": self.X}
         if self.group is not None:
             arrays["group"] = self.group

@@ -35,7 +35,6 @@ still be read) but is excluded from :meth:`TemplateDataset.trial_trajectories`,
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import json
 import os
@@ -49,6 +48,13 @@ from typing import Any
 
 import numpy as np
 
+from comtraj.files import (  # noqa: F401  (atomic_file, read_format_json: also this API)
+    DatasetError,
+    atomic_file,
+    json_default,
+    read_format_json,
+    write_json_atomic,
+)
 from comtraj.preprocess import DEFAULT_N_POINTS, resample_x_of_y, select_top_k
 from comtraj.trajectory import ComTrajectory, TrajectoryError
 
@@ -56,10 +62,6 @@ FORMAT_NAME = "squatsim-templates"
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 UNITS_DIR = "units"
-
-
-class DatasetError(ValueError):
-    """A template dataset on disk is missing, malformed or of an unknown format/version."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -154,56 +156,6 @@ def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
-
-
-@contextlib.contextmanager
-def atomic_file(path: Path, mode: str = "w", **open_kwargs: Any):
-    """Open a temporary file beside ``path`` and rename it onto ``path`` when the block ends
-    without error, so a reader never sees a partial file (the temporary one goes on error)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode, **open_kwargs) as fh:
-            yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _write_json_atomic(path: Path, obj: Any) -> None:
-    with atomic_file(path, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=True, default=_json_default)
-        fh.write("\n")
-
-
-def read_format_json(path: Path, format_name: str, version: int, what: str) -> dict:
-    """A JSON header with ``format`` and ``version`` fields, checked; one-line ``DatasetError``
-    naming the file otherwise (``what`` says what a missing file should have been)."""
-    try:
-        info = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: missing ({what})") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{path}: cannot read ({exc})") from exc
-    if not isinstance(info, dict) or info.get("format") != format_name:
-        got = info.get("format") if isinstance(info, dict) else type(info).__name__
-        raise DatasetError(f"{path}: format is {got!r}, expected {format_name!r}")
-    if info.get("version") != version:
-        raise DatasetError(f"{path}: unsupported version {info.get('version')!r} (this code "
-                           f"reads version {version})")
-    return info
-
-
 def library_versions(extra: dict[str, str] | None = None) -> dict[str, str]:
     """Versions of python, numpy, scipy, this package and the commit of its code, plus
     ``extra`` (e.g. mujoco, torch)."""
@@ -261,7 +213,7 @@ def write_manifest(
         "created": _now(),
     }
     path = root / MANIFEST
-    _write_json_atomic(path, manifest)
+    write_json_atomic(path, manifest)
     (root / UNITS_DIR).mkdir(parents=True, exist_ok=True)
     return path
 
@@ -376,7 +328,7 @@ def write_unit(
             "metadata": metadata or {},
         }
         with (tmp / "unit.json").open("w", encoding="utf-8") as fh:
-            json.dump(info, fh, indent=2, sort_keys=True, default=_json_default)
+            json.dump(info, fh, indent=2, sort_keys=True, default=json_default)
             fh.write("\n")
         final.parent.mkdir(parents=True, exist_ok=True)
         if final.exists():  # overwrite=True: move the old one aside, then swap

@@ -45,6 +45,7 @@ from comtraj import (
     resample_x_of_y,
     rise_duration,
 )
+from comtraj.files import write_rows
 from irl import plots
 from irl.dann import DANN
 from irl.data import IRLData
@@ -246,11 +247,12 @@ def evaluate_subjects(
             "posterior_mean", "ci90_low", "ci90_high"]
     if truth is not None:
         cols.append("omega_true")
-    res.outputs["estimates"] = _write_rows(out / "omega_estimates.csv", cols, res.per_subject)
-    res.outputs["per_trial"] = _write_rows(
-        out / "omega_per_trial.csv",
+    res.outputs["estimates"] = write_rows(out / "omega_estimates.csv", res.per_subject, cols,
+                                          float_format="{:.6f}")
+    res.outputs["per_trial"] = write_rows(
+        out / "omega_per_trial.csv", res.per_trial,
         ["subject", "trial", "file", "method", "omega", "posterior_mean", "posterior_map",
-         "ci90_low", "ci90_high", "misspec_stat", "misspec_p", "flagged"], res.per_trial)
+         "ci90_low", "ci90_high", "misspec_stat", "misspec_p", "flagged"], float_format="{:.6f}")
     table = markdown_table(res.per_subject, [METHOD_NAMES[m] for m in predictors], truth=truth)
     table += (f"\n\nPosterior: mean [90 % credible interval] of the product of the unflagged "
               f"trials' posteriors (IRL-TM: kernel posterior; IRL-DANN: NPE). Flagged: trials "
@@ -366,10 +368,3 @@ def _npe(bank, npe_path, cfg: StudyConfig, seed: int, out: Path, res: HumanResul
     return npe
 
 
-def _write_rows(path: Path, cols: list[str], rows: list[dict]) -> Path:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})
-    return path

@@ -29,7 +29,6 @@ when the training bank is a grid (at most ``KernelConfig.max_nodes`` distinct om
 
 from __future__ import annotations
 
-import csv
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -37,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import SimulationBank, pairwise_similarity
+from comtraj.files import write_rows
 from irl.calibration import CalibrationResult, calibrate, check_coverage, plot_calibration
 from irl.dann import DANN, DANNConfig
 from irl.data import holdout_mask
@@ -303,7 +303,7 @@ def write_recovery_outputs(result: RecoveryResult, out: str | Path) -> dict[str,
     label = "SYNTHETIC" if result.synthetic else "simulated"
     paths = {}
     rows = [{"data": label, **r} for r in result.per_omega()]
-    paths["per_omega"] = _write_csv(out / "recovery_per_omega.csv", rows)
+    paths["per_omega"] = write_rows(out / "recovery_per_omega.csv", rows, float_format="{:.6f}")
     pred = []
     for m, e in result.estimates.items():
         for i, w in enumerate(result.test_omega):
@@ -312,21 +312,12 @@ def write_recovery_outputs(result: RecoveryResult, out: str | Path) -> dict[str,
                          "omega_true": float(w), "estimate": float(e["mean"][i]),
                          "ci90_low": float(e["lo"][i]) if "lo" in e else "",
                          "ci90_high": float(e["hi"][i]) if "hi" in e else ""})
-    paths["predictions"] = _write_csv(out / "recovery_predictions.csv", pred)
+    paths["predictions"] = write_rows(out / "recovery_predictions.csv", pred, float_format="{:.6f}")
     paths.update(_figures(result, out))
     m = result.metrics()
     m["figures"] = {k: p.name for k, p in paths.items() if p.suffix == ".png"}
     paths["json"] = write_json(out / "recovery.json", m)
     return paths
-
-
-def _write_csv(path: Path, rows: list[dict]) -> Path:
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})
-    return path
 
 
 def _figures(result: RecoveryResult, out: Path) -> dict[str, Path]:

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 
+from comtraj.files import write_rows
 from irl import plots
 from irl.study import StudyResult
 
@@ -122,10 +122,8 @@ def write_study_outputs(
         out / "fig25_error_distribution.png", welch=m["welch"]["squared_errors"], synthetic=s)
     m["figures"] = {k: str(v.name) for k, v in figs.items()}
     write_json(out / "metrics.json", m)
-    with (out / "predictions.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["repetition", "trajectory_index", "omega_true", "tm", "dann_best_K"])
-        for i in range(p["omega_true"].size):
-            w.writerow([int(p["rep"][i]), int(p["test_index"][i]), p["omega_true"][i],
-                        f"{p['tm'][i]:.6f}", f"{p['dann'][i]:.6f}"])
+    write_rows(out / "predictions.csv", [
+        {"repetition": int(p["rep"][i]), "trajectory_index": int(p["test_index"][i]),
+         "omega_true": p["omega_true"][i], "tm": f"{p['tm'][i]:.6f}",
+         "dann_best_K": f"{p['dann'][i]:.6f}"} for i in range(p["omega_true"].size)])
     return m

@@ -5,7 +5,6 @@ Every figure is written as PNG with its numbers as CSV and Markdown next to it.
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
+from comtraj.files import write_rows  # noqa: E402
 from pong.game import ACTION_NAMES  # noqa: E402
 from pong.records import CONFIG_FILE, load_runs  # noqa: E402
 
@@ -71,10 +71,8 @@ def _write_table(
     formats: dict[str, Any] | None = None,
 ) -> str:
     """rows as CSV (full precision) and Markdown (floats with 2 decimals, or formats[column])."""
-    with open(folder / f"{stem}.csv", "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(header)
-        writer.writerows(rows)
+    write_rows(folder / f"{stem}.csv", [dict(zip(header, row, strict=True)) for row in rows],
+               header)
     formats = formats or {}
     cells = [
         [

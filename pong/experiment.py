@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from comtraj.files import atomic_file
 from pong.agents import AGENTS, PPOSettings
 from pong.game import PongParams
 from pong.records import CONFIG_FILE, LOG_FILE, RUNS_DIR
@@ -139,19 +139,6 @@ def run_name(cfg: RunConfig) -> str:
     return f"{cfg.agent}_rep{cfg.rep:02d}"
 
 
-def atomic_write(path: Path, data: str | bytes) -> None:
-    """Write text or bytes to path via a temporary file in the same folder and os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _check_output_dir(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -174,7 +161,8 @@ def prepare_output(out: Path, config: dict[str, Any]) -> None:
                 f"seed {existing.get('seed')}); use another --out to start a new experiment"
             )
     else:
-        atomic_write(path, json.dumps(config, indent=2))
+        with atomic_file(path) as fh:
+            fh.write(json.dumps(config, indent=2))
     (out / RUNS_DIR).mkdir(exist_ok=True)
 
 
@@ -290,8 +278,10 @@ def run_experiment(
         for result in results:
             name = f"{result['agent']}_rep{result['rep']:02d}"
             # the policy first: a run counts as finished once its JSON exists
-            atomic_write(out / RUNS_DIR / f"{name}_policy.zip", result.pop("policy_zip"))
-            atomic_write(out / RUNS_DIR / f"{name}.json", json.dumps(result))
+            with atomic_file(out / RUNS_DIR / f"{name}_policy.zip", "wb") as fh:
+                fh.write(result.pop("policy_zip"))
+            with atomic_file(out / RUNS_DIR / f"{name}.json") as fh:
+                fh.write(json.dumps(result))
             logger.info(
                 "finished %s: %d frames, max test reward %.2f, %.1f s",
                 name,

@@ -9,7 +9,6 @@ with omega (Spearman correlation of the per-omega means with omega <= -0.8 for e
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 from scipy import stats
 
 from comtraj import TemplateDataset, area, load_dataset
+from comtraj.files import write_rows
 from comtraj.preprocess import height_grid
 
 SPEARMAN_BAR = -0.8
@@ -188,14 +188,6 @@ def render_omega_videos(
 
 def _env_kwargs(ds: TemplateDataset) -> dict:
     return dict(ds.manifest.get("config", {}).get("solver", {}).get("env_kwargs", {}))
-
-
-def write_rows(path: Path, rows: list[dict]) -> None:
-    """Dict rows as CSV (header from the first row)."""
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def replay_top_episodes(dataset: TemplateDataset, env_kwargs: dict) -> list[dict]:

@@ -14,7 +14,6 @@ What makes it fast and reliable (all recorded in :class:`SolverConfig`):
 
 from __future__ import annotations
 
-import csv
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -315,12 +314,8 @@ def evaluate_policy(
 
 def write_learning_curve(path: str | Path, curve: list[dict]) -> Path:
     """The learning curve as CSV (one row per PPO rollout)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from comtraj.files import write_rows
+
     fields = ["steps", "wall_time", "episodes", "mean_return", "success_rate", "start_depth"]
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(curve)
-    return path
+    return write_rows(path, curve, fields)
 

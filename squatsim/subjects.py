@@ -10,13 +10,13 @@ estimated omega.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from comtraj import ComTrajectory, load_dataset, observe, write_csv
+from comtraj.files import write_rows
 from squatsim.body import BodyModel
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 from squatsim.rollout import load_policy, run_episode
@@ -83,7 +83,7 @@ def simulate_subjects(
         summary.append({"subject": s.name, "omega": s.omega, "height": s.height,
                         "mass": s.mass, "sex": s.sex, "trials": len(recorded),
                         "attempts": attempts})
-    _write_truth(out, summary)
+    write_rows(out / "truth.csv", summary)
     return summary
 
 
@@ -129,12 +129,7 @@ def simulate_optimal_subjects(
         summary.append({"subject": s.name, "omega": s.omega, "height": s.height,
                         "mass": s.mass, "sex": s.sex, "trials": len(recorded),
                         "attempts": trials})
-    _write_truth(out, summary)
+    write_rows(out / "truth.csv", summary)
     return summary
 
 
-def _write_truth(out: Path, summary: list[dict]) -> None:
-    with open(out / "truth.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(summary[0]))
-        writer.writeheader()
-        writer.writerows(summary)

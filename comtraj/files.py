@@ -1,0 +1,94 @@
+"""File helpers shared by every package: atomic writes, JSON with numpy values, CSV rows, and
+versioned JSON headers. One implementation of each, so that no reader ever sees a partial file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class DatasetError(ValueError):
+    """A missing or malformed file, with a one-line message naming the file and the problem."""
+
+
+@contextlib.contextmanager
+def atomic_file(path: Path, mode: str = "w", **open_kwargs: Any):
+    """Open a temporary file beside ``path`` and rename it onto ``path`` when the block ends
+    without error, so a reader never sees a partial file (the temporary one goes on error)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **open_kwargs) as fh:
+            yield fh
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def json_default(obj: Any) -> Any:
+    """numpy scalars and arrays, and paths, as JSON values."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """``obj`` as sorted, indented JSON, written atomically."""
+    with atomic_file(path, "w", encoding="utf-8") as fh:
+        json.dump(obj, fh, indent=2, sort_keys=True, default=json_default)
+        fh.write("\n")
+
+
+def write_rows(path: str | Path, rows: Iterable[dict[str, Any]],
+               fields: Sequence[str] | None = None, *, float_format: str | None = None) -> Path:
+    """Dict rows as CSV, written atomically. The header is ``fields`` (default: the first row's
+    keys; keys outside it are left out); floats at full precision, or through ``float_format``
+    (e.g. ``"{:.6f}"``)."""
+    rows = list(rows)
+    if fields is None:
+        if not rows:
+            raise ValueError(f"{path}: no rows to write and no fields given")
+        fields = list(rows[0])
+    with atomic_file(Path(path), "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(fields), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            if float_format is not None:
+                row = {k: (float_format.format(v) if isinstance(v, float) else v)
+                       for k, v in row.items()}
+            writer.writerow(row)
+    return Path(path)
+
+
+def read_format_json(path: Path, format_name: str, version: int, what: str) -> dict:
+    """A JSON header with ``format`` and ``version`` fields, checked; one-line ``DatasetError``
+    naming the file otherwise (``what`` says what a missing file should have been)."""
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: missing ({what})") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path}: cannot read ({exc})") from exc
+    if not isinstance(info, dict) or info.get("format") != format_name:
+        got = info.get("format") if isinstance(info, dict) else type(info).__name__
+        raise DatasetError(f"{path}: format is {got!r}, expected {format_name!r}")
+    if info.get("version") != version:
+        raise DatasetError(f"{path}: unsupported version {info.get('version')!r} (this code "
+                           f"reads version {version})")
+    return info
