@@ -148,8 +148,7 @@ class OptimalSolver:
 
         best = attempt(steps, guess)
         # pattern search on the step count: coarse strides from a cold start, strides of 2 and 1
-        # when a neighbouring solution (another omega or start) already put it close (single
-        # steps alone stall in worse local optima at omega 0.5-0.7, docs/results.md)
+        # when a neighbouring solution (another omega or start) already put it close
         for stride in ((8, 4, 2, 1) if guess is None else (2, 1)):
             improved = True
             while improved:
