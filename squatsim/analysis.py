@@ -203,10 +203,11 @@ def replay_top_episodes(dataset: TemplateDataset, env_kwargs: dict) -> list[dict
     rows = []
     for unit in dataset.usable_units:
         episodes = unit.episodes()
+        top = unit.processed()["topk_index"]
         env = SquatToStandEnv(omega=unit.omega, **env_kwargs)
         limits = np.asarray(env.body.torque_limits, dtype=float)
         returns, successes, steps, reasons = [], [], [], {}
-        for i in unit.processed()["topk_index"]:
+        for i in top:
             ep = episodes[i]
             env.reset(seed=ep.seed)
             total, info, k = 0.0, {}, 0
@@ -221,12 +222,24 @@ def replay_top_episodes(dataset: TemplateDataset, env_kwargs: dict) -> list[dict
             reason = info.get("termination_reason", "unfinished")
             reasons[reason] = reasons.get(reason, 0) + 1
         rows.append({"omega": unit.omega, "trial": unit.trial,
-                     "recorded_return": float(np.mean([episodes[i].episode_return
-                                                       for i in unit.processed()["topk_index"]])),
+                     "recorded_return": float(np.mean([episodes[i].episode_return for i in top])),
                      "replayed_return": float(np.mean(returns)),
                      "replayed_success": float(np.mean(successes)),
                      "replayed_steps": float(np.mean(steps)),
-                     "recorded_steps": float(np.mean([len(episodes[i].time) - 1 for i in
-                                                      unit.processed()["topk_index"]])),
+                     "recorded_steps": float(np.mean([len(episodes[i].time) - 1 for i in top])),
                      "termination_reasons": reasons})
     return rows
+
+
+def gap_table(rows: list[dict], optimum: dict[float, float]) -> list[dict]:
+    """Per omega, the mean over units of :func:`replay_top_episodes`' rows, beside the optimal
+    return ``optimum[omega]`` (NaN where the optimum has no such omega)."""
+    table = []
+    for w in sorted({r["omega"] for r in rows}):
+        mine = [r for r in rows if r["omega"] == w]
+        table.append({"omega": w, "units": len(mine),
+                      **{key: float(np.mean([r[key] for r in mine]))
+                         for key in ("recorded_return", "replayed_return", "replayed_success",
+                                     "replayed_steps")},
+                      "optimal_return": optimum.get(round(w, 6), float("nan"))})
+    return table

@@ -217,31 +217,37 @@ def gap(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--time-limit", default="8", help="which of the study's time limits")
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
-    import numpy as np
-
     from comtraj import DatasetError, load_dataset
-    from comtraj.dataset import atomic_file
-    from squatsim.analysis import replay_top_episodes
+    from comtraj.files import atomic_file
+    from squatsim.analysis import gap_table, replay_top_episodes
     from squatsim.task import TASKS
 
     try:
         ds = load_dataset(args.templates)
         study = json.loads(args.study.read_text())
-        optimum = {round(r["omega"], 6): r["env_return"]
-                   for r in study["rows"][args.time_limit]}
-    except (DatasetError, OSError, ValueError, KeyError, TypeError) as err:
+    except (DatasetError, OSError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    rows = replay_top_episodes(ds, TASKS[args.task])
-    table = []
-    for w in sorted({r["omega"] for r in rows}):
-        mine = [r for r in rows if r["omega"] == w]
-        table.append({"omega": w, "units": len(mine),
-                      "recorded_return": float(np.mean([r["recorded_return"] for r in mine])),
-                      "replayed_return": float(np.mean([r["replayed_return"] for r in mine])),
-                      "replayed_success": float(np.mean([r["replayed_success"] for r in mine])),
-                      "replayed_steps": float(np.mean([r["replayed_steps"] for r in mine])),
-                      "optimal_return": optimum.get(round(w, 6), float("nan"))})
+    rows_by_limit = study.get("rows") if isinstance(study, dict) else None
+    if not isinstance(rows_by_limit, dict) or args.time_limit not in rows_by_limit:
+        have = sorted(rows_by_limit) if isinstance(rows_by_limit, dict) else "none"
+        print(f"error: {args.study}: field 'rows' has no time limit {args.time_limit!r} "
+              f"(it has {have}); is it a squatsim optimal study output?", file=sys.stderr)
+        return 2
+    task = TASKS[args.task]
+    if any(study.get("task", {}).get(k) != task[k] for k in study.get("task", {})):
+        print(f"error: {args.study}: field 'task' is {study['task']}, not the --task "
+              f"{args.task!r} the episodes are replayed in", file=sys.stderr)
+        return 2
+    try:
+        optimum = {round(float(r["omega"]), 6): float(r["env_return"])
+                   for r in rows_by_limit[args.time_limit]}
+    except (KeyError, TypeError, ValueError) as err:
+        print(f"error: {args.study}: a row of rows[{args.time_limit!r}] lacks a numeric "
+              f"omega or env_return ({err!r})", file=sys.stderr)
+        return 2
+    rows = replay_top_episodes(ds, task)
+    table = gap_table(rows, optimum)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out) as fh:
         json.dump({"templates": str(args.templates), "study": str(args.study),

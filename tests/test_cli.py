@@ -193,3 +193,23 @@ def test_no_package_imports_the_command():
         for path in (REPO / package).rglob("*.py"):
             text = path.read_text()
             assert "import squatsim_cli" not in text and "from squatsim_cli" not in text, path
+
+
+@pytest.mark.parametrize("study, message", [
+    ({}, "field 'rows' has no time limit '8'"),
+    ({"rows": {"8": []}, "task": {"reward": "thesis"}}, "field 'task' is"),
+    ({"rows": {"8": [{"omega": 0.5}]}, "task": {}}, "lacks a numeric omega or env_return"),
+])
+def test_optimal_gap_names_the_study_file_and_field(tmp_path, capsys, study, message):
+    import json
+
+    from squatsim_cli.optimal import gap
+
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(study))
+    templates = REPO / "data" / "templates-thesis-quick"
+    assert gap(["--templates", str(templates), "--study", str(path), "--out",
+                str(tmp_path / "gap.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {path}:") and message in err and "\n" not in err
+    assert not (tmp_path / "gap.json").exists()
