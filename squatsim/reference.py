@@ -184,6 +184,9 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
              for i in range(n)]
     omegas = np.array([d[0] for d in draws])
     noise = np.array([start_noise * (2.0 * d[1:] - 1.0) for d in draws])
+    if not anchors:
+        raise ValueError("solve_bank: give at least one anchor omega")
+    anchor_omegas = tuple(float(w) for w in anchors)
     out = Path(out)
     (out / "solutions").mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
@@ -198,14 +201,12 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
             "optimal": asdict(config),
             "starts": f"two per rise, the better kept: the last rise solved (warm chain, in "
                       f"order of omega) and the nearest cold anchor at omegas "
-                      f"{list(ANCHOR_OMEGAS)}"},
+                      f"{list(anchor_omegas)}"},
             indent=1))
     solver = OptimalSolver(body, TaskConfig(**task), config)
     todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
             if not (out / "solutions" / f"{i:05d}.json").exists()]
-    if not anchors:
-        raise ValueError("solve_bank: give at least one anchor omega")
-    anchor_omegas, anchors = tuple(anchors), {}
+    anchors = {}
     if todo:
         for w in anchor_omegas:  # cold solutions from the noise-free start
             anchors[w] = OptimalSolver(body, TaskConfig(**task), config).solve(w)

@@ -66,6 +66,12 @@ def test_optimal_bank_resumes_and_records_path_and_rise_duration(tmp_path):
     assert len(rises) == 2 and all("success" in line for line in rises)
     assert [line.split(":")[0] for line in lines if line.startswith("anchor")] == [
         "anchor omega 0.8"]
+    import json
+
+    assert json.loads((out / "config.json").read_text())["starts"].endswith("[0.8]")
+    with pytest.raises(ValueError, match="at least one anchor"):
+        solve_bank(tmp_path / "none", 2, anchors=())
+    assert not (tmp_path / "none").exists()  # refused before anything was written
     lines.clear()
     solve_bank(out, 2, seed=5, anchors=(0.8,), log=lines.append)
     assert lines == []  # both on disk: nothing solved again, no anchor either
