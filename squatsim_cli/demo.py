@@ -89,5 +89,7 @@ def main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     options.add_workers(parser, 2)
     options.add_seed(parser)
     args = parser.parse_args(argv)
+    if args.ppo and not args.fresh:
+        parser.error("--ppo: only with --fresh (the cached templates are the solver's)")
     return run_demo(args.out, templates=args.templates, subjects=args.subjects,
                     fresh=args.fresh, ppo=args.ppo, workers=args.workers, seed=args.seed)
