@@ -226,3 +226,21 @@ def test_bad_command_line_input_is_one_line_and_exit_2(tmp_path, script, args, m
     last = proc.stderr.strip().splitlines()[-1]
     assert "error:" in last and message in last
     assert list(tmp_path.iterdir()) == []  # nothing written before the error
+
+
+def test_the_defaults_everywhere_are_the_well_posed_task():
+    """TaskConfig, the env, the batch and the simulator each spell the default task out; they
+    must agree with squatsim.task.TASKS["well-posed"]."""
+    import inspect
+
+    from squatsim.batch import SquatBatch
+    from squatsim.sim import BatchedSquatSim
+    from squatsim.task import TASKS, WELL_POSED_PHYSICS, WELL_POSED_TASK
+
+    config = TaskConfig()
+    assert {k: getattr(config, k) for k in WELL_POSED_TASK} == WELL_POSED_TASK
+    for cls, keys in ((SquatToStandEnv, TASKS["well-posed"]), (SquatBatch, WELL_POSED_PHYSICS),
+                      (BatchedSquatSim, WELL_POSED_PHYSICS)):
+        params = inspect.signature(cls).parameters
+        assert {k: params[k].default for k in keys} == {k: TASKS["well-posed"][k]
+                                                        for k in keys}, cls.__name__
