@@ -139,25 +139,28 @@ class OptimalSolver:
         guess = warm_start or self.last
         steps = guess.steps if guess is not None else self.config.initial_steps
         max_steps = int(round(self.task.time_limit / CONTROL_DT)) - 1
-        tried: dict[int, OptimalSolution] = {}
+        tried: set[tuple[int, int]] = set()  # (step count, which best it was seeded from)
+        generation = 0  # counts the bests so far
 
         def attempt(k: int, seed: OptimalSolution | None) -> OptimalSolution:
-            if k not in tried:
-                tried[k] = self._solve_steps(k, float(omega), x0, seed)
-            return tried[k]
+            tried.add((k, generation))
+            return self._solve_steps(k, float(omega), x0, seed)
 
         best = attempt(steps, guess)
         # pattern search on the step count: coarse strides from a cold start, strides of 2 and 1
-        # when a neighbouring solution (another omega or start) already put it close
+        # when a neighbouring solution (another omega or start) already put it close. Each new
+        # best seeds its neighbours again, those already tried included: at one step count a
+        # seed from another omega can land on a worse local optimum than a seed from the next
+        # step count (docs/deviations.md O2)
         for stride in ((8, 4, 2, 1) if guess is None else (2, 1)):
             improved = True
             while improved:
                 improved = False
                 for k in (best.steps + stride, best.steps - stride):
-                    if 10 <= k <= max_steps and k not in tried:
+                    if 10 <= k <= max_steps and (k, generation) not in tried:
                         cand = attempt(k, best)
                         if _better(cand, best):
-                            best, improved = cand, True
+                            best, improved, generation = cand, True, generation + 1
                             break
         self.last = best if best.converged else self.last
         return best
@@ -175,6 +178,54 @@ class OptimalSolver:
                 best = sol
             if sol.converged:
                 break
+        return best
+
+
+#: omegas whose cold solutions (noise-free start) seed :class:`AnchoredSolver`'s solves
+ANCHOR_OMEGAS = (0.1, 0.3, 0.5, 0.7, 0.9)
+
+
+class AnchoredSolver:
+    """Each solve from two starts, the better kept: the warm chain (the last solution) and the
+    nearest anchor, a cold solution from the noise-free start at one of ``anchors``.
+
+    A local method can stay in a worse family of optima along a chain of omegas or starts
+    (docs/results.md); the anchors put every solve within reach of the same families. Anchors
+    are solved when first needed, once each."""
+
+    def __init__(self, body: BodyModel = REFERENCE_BODY, task: TaskConfig = TaskConfig(),
+                 config: OptimalConfig = OptimalConfig(),
+                 anchors: tuple[float, ...] = ANCHOR_OMEGAS, log=None) -> None:
+        if not anchors:
+            raise ValueError("optimal: give at least one anchor omega")
+        self.anchor_omegas = tuple(float(w) for w in anchors)
+        self.body, self.task, self.config, self.log = body, task, config, log
+        self.chain = OptimalSolver(body, task, config)
+        self.anchors: dict[float, OptimalSolution] = {}
+        self.last_won = ""  # "chain" or "anchor <omega>", for the records
+
+    def anchor(self, omega: float) -> OptimalSolution:
+        """The cold solution at the anchor nearest to ``omega``."""
+        near = min(self.anchor_omegas, key=lambda w: abs(w - omega))
+        if near not in self.anchors:
+            self.anchors[near] = OptimalSolver(self.body, self.task, self.config).solve(near)
+            if self.log:
+                self.log(f"anchor omega {near}: {self.anchors[near].steps} steps, return "
+                         f"{self.anchors[near].predicted_return:.3f}")
+        return self.anchors[near]
+
+    def solve(self, omega: float, start: np.ndarray | None = None) -> OptimalSolution:
+        """The better of the chain's and the nearest anchor's optimum at ``omega``."""
+        seed = self.anchor(omega)
+        tries = {}
+        if self.chain.last is not None:
+            tries["chain"] = self.chain.solve(omega, start=start)
+        tries[f"anchor {seed.omega}"] = OptimalSolver(self.body, self.task, self.config).solve(
+            omega, start=start, warm_start=seed)
+        self.last_won, best = max(tries.items(), key=lambda kv: (kv[1].converged,
+                                                                 kv[1].predicted_return))
+        self.last_tries = {k: v.predicted_return for k, v in tries.items()}
+        self.chain.last = best if best.converged else self.chain.last
         return best
 
 

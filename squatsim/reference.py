@@ -31,7 +31,15 @@ from comtraj import (
     write_unit,
 )
 from squatsim.body import REFERENCE_BODY, BodyModel
-from squatsim.optimal import CONTROL_DT, OptimalConfig, OptimalSolver, replay, start_state
+from squatsim.optimal import (
+    ANCHOR_OMEGAS,
+    CONTROL_DT,
+    AnchoredSolver,
+    OptimalConfig,
+    OptimalSolver,
+    replay,
+    start_state,
+)
 from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
 GRID = tuple(round(0.1 * i, 1) for i in range(11))
@@ -60,9 +68,13 @@ def write_optimal_templates(
     seed: int = 0,
     task: dict | None = None,
     config: OptimalConfig | None = None,
+    anchors: tuple[float, ...] = ANCHOR_OMEGAS,
     log=print,
 ) -> Path:
-    """Solve every (omega, trial) and write the dataset to ``out`` (resumes finished units)."""
+    """Solve every (omega, trial) and write the dataset to ``out`` (resumes finished units).
+
+    Each unit is the better of two solves (:class:`~squatsim.optimal.AnchoredSolver`): warm
+    from the unit before it, and from the nearest cold anchor of ``anchors``."""
     task = dict(WELL_POSED_TASK if task is None else task)
     config = config or OptimalConfig(**WELL_POSED_PHYSICS)
     if trials < 1:
@@ -80,9 +92,10 @@ def write_optimal_templates(
                    "seed": seed},
         "body": {"height": body.height, "mass": body.mass, "sex": body.sex},
         "task": task, "optimal": asdict(config),
+        "starts": _starts_record(anchors),
         "solver": {"kind": "optimal", "env_kwargs": env_kwargs},
     })
-    solver = OptimalSolver(body, TaskConfig(**task), config)
+    solver = AnchoredSolver(body, TaskConfig(**task), config, anchors, log=log)
     for trial, x0 in enumerate(starts, start=1):
         for omega in omegas:
             if unit_exists(out, omega, trial):
@@ -98,6 +111,7 @@ def write_optimal_templates(
             write_unit(out, float(omega), trial, [episode], top_k=1, seed=seed, metadata={
                 "start": x0.tolist(), "steps": sol.steps, "converged": sol.converged,
                 "status": sol.status, "predicted_return": sol.predicted_return,
+                "start_won": solver.last_won, "returns_tried": solver.last_tries,
                 "solve_seconds": round(time.perf_counter() - t0, 3)})
             log(f"omega {omega:.2f} trial {trial}: {rep.termination_reason}, return "
                 f"{rep.episode_return:.2f} (solver {sol.predicted_return:.2f}), "
@@ -158,11 +172,14 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
             "task": task, "optimal": asdict(config)}
 
 
+def _starts_record(anchors: tuple[float, ...]) -> str:
+    """How each solve was started, for the config a dataset or bank records."""
+    return (f"two per rise, the better kept: the rise solved before it (warm chain, bank rises "
+            f"in order of omega) and the nearest "
+            f"cold anchor at omegas {[float(w) for w in anchors]}")
+
+
 # -- banks of optimal rises (parameter recovery, issue 11 section 4) ---------------------------
-
-#: omegas whose cold solutions (noise-free start) seed every rise of a bank
-ANCHOR_OMEGAS = (0.1, 0.3, 0.5, 0.7, 0.9)
-
 
 def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFERENCE_BODY,
                start_noise: float = 0.03, task: dict | None = None,
@@ -198,42 +215,24 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
         config_path.write_text(json.dumps({
             "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
             "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
-            "optimal": asdict(config),
-            "starts": f"two per rise, the better kept: the last rise solved (warm chain, in "
-                      f"order of omega) and the nearest cold anchor at omegas "
-                      f"{list(anchor_omegas)}"},
+            "optimal": asdict(config), "starts": _starts_record(anchor_omegas)},
             indent=1))
-    solver = OptimalSolver(body, TaskConfig(**task), config)
+    solver = AnchoredSolver(body, TaskConfig(**task), config, anchor_omegas, log=log)
     todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
             if not (out / "solutions" / f"{i:05d}.json").exists()]
-    anchors = {}
-    if todo:
-        for w in anchor_omegas:  # cold solutions from the noise-free start
-            anchors[w] = OptimalSolver(body, TaskConfig(**task), config).solve(w)
-            log(f"anchor omega {w}: {anchors[w].steps} steps, return "
-                f"{anchors[w].predicted_return:.3f}")
     for i in todo:
         path = out / "solutions" / f"{i:05d}.json"
         x0 = start_state(body)
         x0[:3] += noise[i]
         t0 = time.perf_counter()
-        # two starts, the better one kept: the last rise (the warm chain) and the nearest
-        # anchor; a chain alone can stay in a worse family of local optima (docs/results.md)
-        chain = solver.solve(float(omegas[i]), start=x0)
-        near = min(anchors, key=lambda w: abs(w - omegas[i]))
-        fresh = OptimalSolver(body, TaskConfig(**task), config).solve(
-            float(omegas[i]), start=x0, warm_start=anchors[near])
-        sol = fresh if fresh.beats(chain) else chain
-        solver.last = sol
+        sol = solver.solve(float(omegas[i]), start=x0)
         rep = replay(sol, body, TaskConfig(omega=float(omegas[i]), **task), start=x0,
                      config=config)
         record = {"index": i, "omega": float(omegas[i]), "start": x0.tolist(),
                   "steps": sol.steps, "converged": sol.converged, "status": sol.status,
                   "predicted_return": sol.predicted_return,
                   "episode_return": rep.episode_return, "success": rep.success,
-                  "start_won": "chain" if sol is chain else f"anchor {near}",
-                  "returns_tried": {"chain": chain.predicted_return,
-                                    "anchor": fresh.predicted_return},
+                  "start_won": solver.last_won, "returns_tried": solver.last_tries,
                   "termination_reason": rep.termination_reason, "time": rep.time.tolist(),
                   "com": rep.com.tolist(), "solve_seconds": round(time.perf_counter() - t0, 2)}
         tmp = path.with_suffix(".tmp")

@@ -100,8 +100,10 @@ def simulate_optimal_subjects(
     """As :func:`simulate_subjects`, but each trial is the reference solver's optimum
     (:mod:`squatsim.optimal`) for the subject's own body and omega in the well-posed task, from
     a start perturbed by ``start_noise`` rad (:func:`squatsim.reference.perturbed_starts`; the
-    first trial from the noise-free squat), replayed in the simulator."""
-    from squatsim.optimal import OptimalConfig, OptimalSolver, replay
+    first trial from the noise-free squat), replayed in the simulator. Each trial is solved as
+    template units are (:class:`~squatsim.optimal.AnchoredSolver`), so that subjects and
+    templates sit in the same families of optima."""
+    from squatsim.optimal import AnchoredSolver, OptimalConfig, replay
     from squatsim.reference import perturbed_starts
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
@@ -112,7 +114,7 @@ def simulate_optimal_subjects(
     summary = []
     for k, s in enumerate(subjects):
         body = BodyModel.from_anthropometry(s.height, s.mass, s.sex)  # type: ignore[arg-type]
-        solver = OptimalSolver(body, TaskConfig(**WELL_POSED_TASK), config)
+        solver = AnchoredSolver(body, TaskConfig(**WELL_POSED_TASK), config)
         task = TaskConfig(omega=s.omega, **WELL_POSED_TASK)
         recorded = []
         for x0 in perturbed_starts(body, trials, start_noise, seed + 1000 * k):

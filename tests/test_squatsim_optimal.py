@@ -90,3 +90,62 @@ def test_bad_omega_and_start_are_refused():
         solver.solve(0.5, start=np.zeros(4))
     with pytest.raises(ValueError, match="support"):
         OptimalConfig(support="glue")
+
+
+def test_the_step_count_search_reseeds_a_step_count_from_a_better_solution(monkeypatch):
+    """At one step count a seed from another omega can land on a worse local optimum than a
+    seed from the next step count's solution: each new best seeds its neighbours again, so the
+    search walks on to the best step count (97 here) instead of stopping next to the bad one
+    (a search that tries each step count once stops at 100)."""
+    from squatsim.optimal import OptimalSolution
+
+    def fake(k, ret):
+        return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)), predicted_return=ret, converged=True,
+                               status="fake", iterations=0, solve_seconds=0.0, raw=np.zeros(1))
+
+    foreign = fake(99, 0.0)  # the solution of another omega, the search's first seed
+
+    def solve_steps(self, k, omega, x0, seed):
+        if seed is foreign:  # a worse local optimum
+            return fake(k, 989.85 - 0.01 * abs(k - 101))
+        return fake(k, 989.89 - 0.001 * (k - 97) ** 2)
+
+    monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+    sol = OptimalSolver(task=TASK, config=CONFIG).solve(0.5, warm_start=foreign)
+    assert sol.steps == 97 and sol.predicted_return == pytest.approx(989.89)
+
+
+def test_the_anchored_solver_keeps_the_better_start_and_solves_each_anchor_once(monkeypatch):
+    from squatsim.optimal import AnchoredSolver, OptimalSolution
+
+    calls = []
+
+    def solve(self, omega, start=None, warm_start=None):
+        seed = warm_start or self.last
+        calls.append((omega, None if seed is None else seed.omega))
+        # the anchor at 0.3 leads to better optima than the chain, the one at 0.7 to worse
+        if seed is None:
+            ret = 900.0  # an anchor's cold solve
+        elif seed.status == "anchor":
+            ret = {0.3: 990.0, 0.7: 980.0}[seed.omega]
+        else:
+            ret = 985.0  # the chain
+        sol = OptimalSolution(omega=omega, q=np.zeros((3, 3)), qd=np.zeros((3, 3)),
+                              action=np.zeros((2, 3)), predicted_return=ret, converged=True,
+                              status="anchor" if seed is None else "solved", iterations=0,
+                              solve_seconds=0.0, raw=np.zeros(1))
+        self.last = sol
+        return sol
+
+    monkeypatch.setattr(OptimalSolver, "solve", solve)
+    solver = AnchoredSolver(task=TASK, config=CONFIG, anchors=(0.3, 0.7))
+    first = solver.solve(0.25)  # no chain yet: the anchor alone
+    assert first.predicted_return == 990.0 and solver.last_won == "anchor 0.3"
+    second = solver.solve(0.75)  # the chain (985) beats the anchor at 0.7 (980)
+    assert second.predicted_return == 985.0 and solver.last_won == "chain"
+    assert solver.last_tries == {"chain": 985.0, "anchor 0.7": 980.0}
+    solver.solve(0.35)
+    assert [c for c in calls if c[1] is None] == [(0.3, None), (0.7, None)]  # each anchor once
+    with pytest.raises(ValueError, match="anchor"):
+        AnchoredSolver(task=TASK, config=CONFIG, anchors=())
