@@ -21,6 +21,7 @@ from __future__ import annotations
 import time as _time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -195,11 +196,13 @@ class AnchoredSolver:
 
     def __init__(self, body: BodyModel = REFERENCE_BODY, task: TaskConfig = TaskConfig(),
                  config: OptimalConfig = OptimalConfig(),
-                 anchors: tuple[float, ...] = ANCHOR_OMEGAS, log=None) -> None:
+                 anchors: tuple[float, ...] = ANCHOR_OMEGAS, log=None,
+                 cache: str | Path | None = None) -> None:
         if not anchors:
             raise ValueError("optimal: give at least one anchor omega")
         self.anchor_omegas = tuple(float(w) for w in anchors)
         self.body, self.task, self.config, self.log = body, task, config, log
+        self.cache = None if cache is None else Path(cache)  # anchors on disk, shared by shards
         self.chain = OptimalSolver(body, task, config)
         self.anchors: dict[float, OptimalSolution] = {}
         self.last_won = ""  # "chain" or "anchor <omega>", for the records
@@ -207,8 +210,13 @@ class AnchoredSolver:
     def anchor(self, omega: float) -> OptimalSolution:
         """The cold solution at the anchor nearest to ``omega``."""
         near = min(self.anchor_omegas, key=lambda w: abs(w - omega))
+        path = None if self.cache is None else self.cache / f"anchor_{near:.6f}.npz"
+        if near not in self.anchors and path is not None and path.exists():
+            self.anchors[near] = _load_solution(path)
         if near not in self.anchors:
             self.anchors[near] = OptimalSolver(self.body, self.task, self.config).solve(near)
+            if path is not None:
+                _save_solution(self.anchors[near], path)
             if self.log:
                 self.log(f"anchor omega {near}: {self.anchors[near].steps} steps, return "
                          f"{self.anchors[near].predicted_return:.3f}")
@@ -227,6 +235,20 @@ class AnchoredSolver:
         self.last_tries = {k: v.predicted_return for k, v in tries.items()}
         self.chain.last = best if best.converged else self.chain.last
         return best
+
+
+def _save_solution(sol: OptimalSolution, path: Path) -> None:
+    """Write ``sol`` to ``path`` (npz) atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **{k: np.asarray(v) for k, v in vars(sol).items()})
+    tmp.replace(path)
+
+
+def _load_solution(path: Path) -> OptimalSolution:
+    with np.load(path) as f:
+        fields = {k: f[k] for k in f.files}
+    return OptimalSolution(**{k: v if v.ndim else v.item() for k, v in fields.items()})
 
 
 def _better(a: OptimalSolution, b: OptimalSolution) -> bool:

@@ -217,7 +217,8 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
             "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
             "optimal": asdict(config), "starts": _starts_record(anchor_omegas)},
             indent=1))
-    solver = AnchoredSolver(body, TaskConfig(**task), config, anchor_omegas, log=log)
+    solver = AnchoredSolver(body, TaskConfig(**task), config, anchor_omegas, log=log,
+                            cache=out / "anchors")
     todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
             if not (out / "solutions" / f"{i:05d}.json").exists()]
     for i in todo:

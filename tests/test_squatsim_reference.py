@@ -75,6 +75,15 @@ def test_optimal_bank_resumes_and_records_path_and_rise_duration(tmp_path):
     lines.clear()
     solve_bank(out, 2, seed=5, anchors=(0.8,), log=lines.append)
     assert lines == []  # both on disk: nothing solved again, no anchor either
+    # a lost rise is solved again, from the anchor on disk (as another shard of the bank would)
+    assert [p.name for p in (out / "anchors").iterdir()] == ["anchor_0.800000.npz"]
+    first = sorted((out / "solutions").glob("*.json"))[0]
+    kept = first.read_text()
+    first.unlink()
+    solve_bank(out, 2, seed=5, anchors=(0.8,), log=lines.append)
+    assert [line.split(":")[0] for line in lines] == ["rise 0"]  # no anchor solved again
+    again, before = json.loads(first.read_text()), json.loads(kept)
+    assert again["predicted_return"] == pytest.approx(before["predicted_return"], abs=1e-6)
     bank = bank_from_solutions(out, rate=100.0, noise=0.002, seed=0)
     assert len(bank) == 2 and bank.X.shape == (2, 60)
     np.testing.assert_allclose(sorted(bank.omega), [0.774, 0.805], atol=1e-3)
