@@ -6,6 +6,7 @@ Pure numpy/scipy: no torch, no mujoco. One implementation of
 * the thesis section 5.5 post-processing (:func:`resample_x_of_y`),
 * the area metric and the similarity of equation 15 (:func:`area`, :func:`similarity`),
 * the COM CSV format (:func:`read_csv`, :func:`write_csv`),
+* the simulated episode (:class:`Episode`),
 * the versioned on-disk template dataset of Algorithm 4 (:func:`write_unit`, :func:`load_dataset`),
 * the timing of a rise by one rule for simulations and data (:func:`rise_window`),
 * the bank of simulated (omega, trajectory) pairs (:class:`SimulationBank`, :func:`load_bank`).
@@ -17,7 +18,6 @@ from comtraj.dataset import (
     FORMAT_NAME,
     FORMAT_VERSION,
     DatasetError,
-    Episode,
     TemplateDataset,
     TemplateUnit,
     load_dataset,
@@ -27,6 +27,7 @@ from comtraj.dataset import (
     write_manifest,
     write_unit,
 )
+from comtraj.episode import Episode
 from comtraj.metrics import area, pairwise_similarity, similarity
 from comtraj.preprocess import (
     DEFAULT_N_POINTS,

@@ -20,14 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from comtraj.dataset import (
-    DatasetError,
-    TemplateDataset,
-    _now,
-    atomic_file,
-    read_format_json,
-    write_json_atomic,
-)
+from comtraj.dataset import TemplateDataset, _now
+from comtraj.files import DatasetError, atomic_file, read_format_json, write_json_atomic
 
 BANK_FORMAT = "comtraj-simulation-bank"
 BANK_VERSION = 1

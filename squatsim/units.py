@@ -88,7 +88,7 @@ def save_training(pdir: Path, model, curve: list[dict], wall: float, seed: int) 
     and, last and atomically, its record (steps, wall time, seed); returns the record."""
     import json
 
-    from comtraj.dataset import atomic_file
+    from comtraj.files import atomic_file
     from squatsim.solver import write_learning_curve
 
     os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-import comtraj.dataset as ds_mod
 from comtraj import (
     FORMAT_NAME,
     DatasetError,
@@ -115,11 +114,11 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    real = ds_mod.json.dump
-    monkeypatch.setattr(ds_mod.json, "dump", boom)
+    real = json.dump
+    monkeypatch.setattr(json, "dump", boom)
     with pytest.raises(RuntimeError):
         write_unit(tmp_path, 0.4, 3, _episodes(0.4))
-    monkeypatch.setattr(ds_mod.json, "dump", real)
+    monkeypatch.setattr(json, "dump", real)
     assert not unit_exists(tmp_path, 0.4, 3)
     assert not unit_dir(tmp_path, 0.4, 3).exists()
     assert list((tmp_path / "units").iterdir()) == []  # no temp dirs left behind
