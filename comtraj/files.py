@@ -20,14 +20,24 @@ class DatasetError(ValueError):
     """A missing or malformed file, with a one-line message naming the file and the problem."""
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_file(path: Path, mode: str = "w", **open_kwargs: Any):
     """Open a temporary file beside ``path`` and rename it onto ``path`` when the block ends
-    without error, so a reader never sees a partial file (the temporary one goes on error)."""
+    without error, so a reader never sees a partial file (the temporary one goes on error).
+    The file gets the permissions a plain ``open`` would give it (0666 less the umask), not the
+    temporary file's 0600."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, mode, **open_kwargs) as fh:
             yield fh
         os.replace(tmp, path)

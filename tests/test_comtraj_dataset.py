@@ -157,3 +157,15 @@ def test_omega_dir_names():
     assert unit_dir("r", 0.3, 3).as_posix() == "r/units/omega_0.30/trial_003"
     assert unit_dir("r", 1.0, 12).parent.name == "omega_1.00"
     assert unit_dir("r", 0.125, 0).parent.name == "omega_0.125"
+
+
+def test_atomic_files_get_the_permissions_of_a_plain_open(tmp_path):
+    import os
+
+    from comtraj.files import atomic_file
+
+    with atomic_file(tmp_path / "a.txt") as fh:
+        fh.write("x")
+    (tmp_path / "b.txt").write_text("x")
+    assert os.stat(tmp_path / "a.txt").st_mode == os.stat(tmp_path / "b.txt").st_mode
+
