@@ -58,11 +58,24 @@ def json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """``obj`` as sorted, indented JSON, written atomically."""
+def json_default_or_str(obj: Any) -> Any:
+    """:func:`json_default`, and ``str(obj)`` for anything else (configs holding objects)."""
+    try:
+        return json_default(obj)
+    except TypeError:
+        return str(obj)
+
+
+def write_json_atomic(path: Path, obj: Any, *, sort_keys: bool = True,
+                      str_fallback: bool = False) -> Path:
+    """``obj`` as indented JSON (keys sorted unless ``sort_keys=False``), written atomically.
+    numpy values and paths are converted (:func:`json_default`); with ``str_fallback`` any
+    other value is written as its ``str`` instead of raising ``TypeError``."""
+    default = json_default_or_str if str_fallback else json_default
     with atomic_file(path, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=True, default=json_default)
+        json.dump(obj, fh, indent=2, sort_keys=sort_keys, default=default)
         fh.write("\n")
+    return Path(path)
 
 
 def write_rows(path: str | Path, rows: Iterable[dict[str, Any]],

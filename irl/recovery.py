@@ -36,12 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import SimulationBank, pairwise_similarity
-from comtraj.files import write_rows
+from comtraj.files import write_json_atomic, write_rows
 from irl.calibration import CalibrationResult, calibrate, check_coverage, plot_calibration
 from irl.dann import DANN, DANNConfig
 from irl.data import holdout_mask
 from irl.posterior import NPE, KernelConfig, KernelPosterior, NPEConfig, nearest_node
-from irl.report import write_json
 from irl.tm import TemplateMatcher, TMConfig
 
 METHODS = {"tm": "IRL-TM", "kernel": "IRL-TM kernel posterior", "dann": "IRL-DANN",
@@ -316,7 +315,8 @@ def write_recovery_outputs(result: RecoveryResult, out: str | Path) -> dict[str,
     paths.update(_figures(result, out))
     m = result.metrics()
     m["figures"] = {k: p.name for k, p in paths.items() if p.suffix == ".png"}
-    paths["json"] = write_json(out / "recovery.json", m)
+    paths["json"] = write_json_atomic(out / "recovery.json", m, sort_keys=False,
+                                      str_fallback=True)
     return paths
 
 

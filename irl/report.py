@@ -2,28 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-import numpy as np
-
-from comtraj.files import write_rows
+from comtraj.files import write_json_atomic, write_rows
 from irl import plots
 from irl.study import StudyResult
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
-
-
-def write_json(path: Path, obj) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
-    return path
 
 
 def summary_table(metrics: dict, *, synthetic: bool = False) -> str:
@@ -121,7 +104,7 @@ def write_study_outputs(
         (p["tm"] - p["omega_true"]) ** 2, (p["dann"] - p["omega_true"]) ** 2,
         out / "fig25_error_distribution.png", welch=m["welch"]["squared_errors"], synthetic=s)
     m["figures"] = {k: str(v.name) for k, v in figs.items()}
-    write_json(out / "metrics.json", m)
+    write_json_atomic(out / "metrics.json", m, sort_keys=False, str_fallback=True)
     write_rows(out / "predictions.csv", [
         {"repetition": int(p["rep"][i]), "trajectory_index": int(p["test_index"][i]),
          "omega_true": p["omega_true"][i], "tm": f"{p['tm'][i]:.6f}",

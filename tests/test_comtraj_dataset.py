@@ -169,3 +169,15 @@ def test_atomic_files_get_the_permissions_of_a_plain_open(tmp_path):
     (tmp_path / "b.txt").write_text("x")
     assert os.stat(tmp_path / "a.txt").st_mode == os.stat(tmp_path / "b.txt").st_mode
 
+
+def test_write_json_atomic_options(tmp_path):
+    from comtraj.files import write_json_atomic
+
+    obj = {"b": np.float64(0.5), "a": np.arange(2), "c": object}
+    with pytest.raises(TypeError, match="not JSON serialisable"):
+        write_json_atomic(tmp_path / "x.json", obj)
+    assert not (tmp_path / "x.json").exists()
+    p = write_json_atomic(tmp_path / "x.json", obj, sort_keys=False, str_fallback=True)
+    assert p.read_text() == json.dumps({"b": 0.5, "a": [0, 1], "c": str(object)}, indent=2) + "\n"
+    assert list(json.loads(write_json_atomic(p, obj, str_fallback=True).read_text())) == [
+        "a", "b", "c"]
