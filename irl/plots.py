@@ -1,4 +1,5 @@
-"""Figures of the IRL evaluation (thesis Figures 12-19 and 21-26). Matplotlib, Agg backend."""
+"""Figures of the IRL evaluation (thesis Figures 12-19 and 21-26) and of the parameter-recovery
+study (:mod:`irl.recovery`). Matplotlib, Agg backend."""
 
 from __future__ import annotations
 
@@ -25,8 +26,12 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _syn(synthetic: bool) -> str:
+    return "  [SYNTHETIC DATA]" if synthetic else ""
+
+
 def _title(ax, text: str, synthetic: bool) -> None:
-    ax.set_title(text + ("  [SYNTHETIC DATA]" if synthetic else ""), fontsize=10)
+    ax.set_title(text + _syn(synthetic), fontsize=10)
 
 
 def templates(omegas, X, path: Path, *, synthetic=False, std=None) -> Path:
@@ -129,8 +134,8 @@ def cnmp_validation(validation: dict, path: Path, *, synthetic=False) -> Path:
         ax.set_title(f"ω={w:.2f}", fontsize=9)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
-    fig.suptitle("CNMP inputs (blue) vs generated mean ± std (orange)"
-                 + ("  [SYNTHETIC DATA]" if synthetic else ""), fontsize=10)
+    fig.suptitle("CNMP inputs (blue) vs generated mean ± std (orange)" + _syn(synthetic),
+                 fontsize=10)
     return _save(fig, path)
 
 
@@ -189,4 +194,70 @@ def human_over_templates(items: list[dict], tmpl_omegas, tmpl_X, tmpl_std, path:
         ax.axis("off")
     fig.suptitle(f"{method}: subjects (blue) over the template of their estimate (orange)"
                  + ("  [SYNTHETIC TEMPLATES]" if synthetic_templates else ""), fontsize=10)
+    return _save(fig, path)
+
+
+def recovery_estimates(omega_true, estimates: Sequence[dict], titles: Sequence[str], path: Path,
+                       *, synthetic=False) -> Path:
+    """Parameter recovery: one panel per method, each test trajectory's estimate against its
+    true ω (jittered; with the 90 % interval where the estimate has ``lo``/``hi``), the mean
+    estimate per true ω and the identity."""
+    om = np.unique(omega_true)
+    fig, axes = plt.subplots(1, len(estimates), figsize=(3.6 * len(estimates), 3.8),
+                             squeeze=False)
+    jitter = np.random.default_rng(0).uniform(-0.012, 0.012, omega_true.size)
+    for ax, e, title in zip(axes[0], estimates, titles, strict=True):
+        x = omega_true + jitter
+        if "lo" in e:
+            # a posterior with more than 95 % of its mass at one end can have its mean outside
+            # its equal-tailed interval: draw no bar on that side then
+            yerr = np.maximum([e["mean"] - e["lo"], e["hi"] - e["mean"]], 0.0)
+            ax.errorbar(x, e["mean"], yerr=yerr, fmt="o",
+                        ms=2, lw=0.5, alpha=0.5, color=BLUE, label="mean, 90 % CI")
+        else:
+            ax.plot(x, e["mean"], "o", ms=2, alpha=0.5, color=BLUE, label="estimate")
+        ax.plot(om, [e["mean"][omega_true == w].mean() for w in om], "s", color="k",
+                ms=4, label="mean per ω")
+        ax.plot([0, 1], [0, 1], "--", color=ORANGE, lw=1, label="identity")
+        ax.set_xlim(-0.02, 1.02)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("true ω")
+        ax.set_ylabel("estimated ω")
+        ax.legend(fontsize=6, loc="upper left")
+        ax.set_title(title, fontsize=9)
+    fig.suptitle("Parameter recovery on the test bank" + _syn(synthetic), fontsize=10)
+    return _save(fig, path)
+
+
+def confusion(omegas, matrices: Sequence[np.ndarray], titles: Sequence[str], path: Path, *,
+              synthetic=False) -> Path:
+    """Confusion matrices, one panel per method: true test ω (rows) against the estimate rounded
+    to the nearest test ω (columns), rows summing to 1."""
+    fig, axes = plt.subplots(1, len(matrices), figsize=(3.4 * len(matrices), 3.4), squeeze=False)
+    ticks = [f"{w:g}" for w in omegas]
+    for ax, M, title in zip(axes[0], matrices, titles, strict=True):
+        im = ax.imshow(M, origin="lower", cmap="viridis", vmin=0, vmax=1)
+        ax.set_xticks(range(omegas.size), ticks, fontsize=6, rotation=90)
+        ax.set_yticks(range(omegas.size), ticks, fontsize=6)
+        ax.set_xlabel("estimate (nearest test ω)")
+        ax.set_ylabel("true ω")
+        ax.set_title(title, fontsize=9)
+    fig.suptitle("Confusion: true ω vs estimate rounded to the nearest test ω" + _syn(synthetic),
+                 fontsize=10)
+    fig.colorbar(im, ax=axes[0, -1], label="share of trajectories")
+    return _save(fig, path)
+
+
+def distinguishability(omegas, A, path: Path, *, synthetic=False) -> Path:
+    """Identifiability: ``A[i, j]``, the 1-NN accuracy of telling trajectories of ``omegas[i]``
+    from those of ``omegas[j]`` (0.5 = indistinguishable)."""
+    ticks = [f"{w:g}" for w in omegas]
+    fig, ax = plt.subplots(figsize=(4.8, 4.2))
+    im = ax.imshow(A, origin="lower", cmap="magma", vmin=0.5, vmax=1)
+    ax.set_xticks(range(omegas.size), ticks, fontsize=7, rotation=90)
+    ax.set_yticks(range(omegas.size), ticks, fontsize=7)
+    ax.set_xlabel("ω")
+    ax.set_ylabel("ω")
+    fig.colorbar(im, ax=ax, label="1-NN accuracy telling the two apart")
+    ax.set_title("Identifiability: pairwise distinguishability" + _syn(synthetic), fontsize=9)
     return _save(fig, path)

@@ -321,67 +321,24 @@ def write_recovery_outputs(result: RecoveryResult, out: str | Path) -> dict[str,
 
 
 def _figures(result: RecoveryResult, out: Path) -> dict[str, Path]:
-    from irl.plots import _save, plt
+    from irl import plots
 
     syn = result.synthetic
     ms = list(result.estimates)
-    om = result.omegas
-    figs = {}
-    fig, axes = plt.subplots(1, len(ms), figsize=(3.6 * len(ms), 3.8), squeeze=False)
-    jitter = np.random.default_rng(0).uniform(-0.012, 0.012, result.test_omega.size)
-    for ax, m in zip(axes[0], ms, strict=True):
-        e = result.estimates[m]
-        x = result.test_omega + jitter
-        if "lo" in e:
-            # a posterior with more than 95 % of its mass at one end can have its mean outside
-            # its equal-tailed interval: draw no bar on that side then
-            yerr = np.maximum([e["mean"] - e["lo"], e["hi"] - e["mean"]], 0.0)
-            ax.errorbar(x, e["mean"], yerr=yerr, fmt="o",
-                        ms=2, lw=0.5, alpha=0.5, color="tab:blue", label="mean, 90 % CI")
-        else:
-            ax.plot(x, e["mean"], "o", ms=2, alpha=0.5, color="tab:blue", label="estimate")
-        ax.plot(om, [e["mean"][result.test_omega == w].mean() for w in om], "s", color="k",
-                ms=4, label="mean per ω")
-        ax.plot([0, 1], [0, 1], "--", color="tab:orange", lw=1, label="identity")
-        ax.set_xlim(-0.02, 1.02)
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_xlabel("true ω")
-        ax.set_ylabel("estimated ω")
-        ax.legend(fontsize=6, loc="upper left")
-        r2 = result.summary()[m]["r2"]
-        ax.set_title(f"{METHODS[m]} (R²={r2:.2f})", fontsize=9)
-    fig.suptitle("Parameter recovery on the test bank" + _syn(syn), fontsize=10)
-    figs["recovery"] = _save(fig, out / "recovery.png")
-
-    fig, axes = plt.subplots(1, len(ms), figsize=(3.4 * len(ms), 3.4), squeeze=False)
-    ticks = [f"{w:g}" for w in om]
-    for ax, m in zip(axes[0], ms, strict=True):
-        im = ax.imshow(result.confusion(m), origin="lower", cmap="viridis", vmin=0, vmax=1)
-        ax.set_xticks(range(om.size), ticks, fontsize=6, rotation=90)
-        ax.set_yticks(range(om.size), ticks, fontsize=6)
-        ax.set_xlabel("estimate (nearest test ω)")
-        ax.set_ylabel("true ω")
-        ax.set_title(METHODS[m], fontsize=9)
-    fig.suptitle("Confusion: true ω vs estimate rounded to the nearest test ω" + _syn(syn),
-                 fontsize=10)
-    fig.colorbar(im, ax=axes[0, -1], label="share of trajectories")
-    figs["confusion"] = _save(fig, out / "confusion.png")
-
-    fig, ax = plt.subplots(figsize=(4.8, 4.2))
-    im = ax.imshow(result.distinguishability, origin="lower", cmap="magma", vmin=0.5, vmax=1)
-    ax.set_xticks(range(om.size), ticks, fontsize=7, rotation=90)
-    ax.set_yticks(range(om.size), ticks, fontsize=7)
-    ax.set_xlabel("ω")
-    ax.set_ylabel("ω")
-    fig.colorbar(im, ax=ax, label="1-NN accuracy telling the two apart")
-    ax.set_title("Identifiability: pairwise distinguishability" + _syn(syn), fontsize=9)
-    figs["distinguishability"] = _save(fig, out / "distinguishability.png")
+    summary = result.summary()
+    figs = {
+        "recovery": plots.recovery_estimates(
+            result.test_omega, [result.estimates[m] for m in ms],
+            [f"{METHODS[m]} (R²={summary[m]['r2']:.2f})" for m in ms], out / "recovery.png",
+            synthetic=syn),
+        "confusion": plots.confusion(result.omegas, [result.confusion(m) for m in ms],
+                                     [METHODS[m] for m in ms], out / "confusion.png",
+                                     synthetic=syn),
+        "distinguishability": plots.distinguishability(
+            result.omegas, result.distinguishability, out / "distinguishability.png",
+            synthetic=syn),
+    }
     if result.calibration:
         figs["calibration"] = plot_calibration(list(result.calibration.values()),
                                                out / "calibration.png", synthetic=syn)
     return figs
-
-
-
-def _syn(synthetic: bool) -> str:
-    return "  [SYNTHETIC DATA]" if synthetic else ""
