@@ -38,6 +38,7 @@ import numpy as np
 from comtraj import (
     DatasetError,
     SimulationBank,
+    TemplateDataset,
     TrajectoryError,
     load_bank,
     load_dataset,
@@ -120,6 +121,41 @@ def evaluate_subjects(
             raise FatalError(f"unknown method {m!r}; choose from {sorted(METHOD_NAMES)}")
     out = Path(out)
     res = HumanResult()
+    ds, data, synthetic = _load_templates(templates_dir, log)
+    trials = _read_trials(files, ds.n_points, units, forward_sign,
+                          duration_weight if timing else None, res, err)
+    if not trials:
+        err("error: no usable trajectories; nothing to estimate")
+        return res
+
+    cfg = config or preset("fast")
+    bank = _bank(ds, bank_path, log)
+    if timing:
+        if bank_path is None or bank.duration is None:
+            raise FatalError(f"{bank_path or templates_dir}: field duration: --timing needs a "
+                             f"--bank that records rise durations (scripts/optimal_bank.py)")
+        bank = bank.with_duration_feature(duration_weight)
+        predictors = _timed_predictors(bank, ds.omegas, methods, cfg, seed, log)
+    else:
+        predictors = _predictors(data, ds, methods, cfg, model_path, augment_K, seed, out, res,
+                                 log)
+    posteriors = _posteriors(predictors, bank, npe_path, cfg, seed, out, res, log)
+    mis = _misspecification_test(bank, alpha, bank_path or templates_dir, log)
+
+    X = np.stack([t["x"] for t in trials])
+    preds = {m: p(X) for m, p in predictors.items()}
+    posts: dict[str, OmegaPosterior] = {m: p(X) for m, p in posteriors.items()}
+    check = mis.test(X)
+    res.per_trial = _trial_rows(trials, preds, posts, check, alpha, log)
+    res.per_subject, plot_items = _subject_rows(trials, X[:, :ds.n_points], preds, posts, check,
+                                                truth)
+    _write_outputs(res, out, ds, plot_items, truth=truth, alpha=alpha, test=check.test,
+                   synthetic=synthetic, log=log)
+    return res
+
+
+def _load_templates(templates_dir, log) -> tuple[TemplateDataset, IRLData, bool]:
+    """The template dataset, its IRL data and whether it is synthetic (said in the log)."""
     try:
         ds = load_dataset(templates_dir)
         data = IRLData.from_dataset(ds)
@@ -128,14 +164,19 @@ def evaluate_subjects(
     synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
     if synthetic:
         log("*** templates are SYNTHETIC (irl.synthetic): estimates are for demonstration only ***")
+    return ds, data, synthetic
 
-    # ---- read all files first, keep going past bad ones --------------------------------
+
+def _read_trials(files, n_points: int, units: str, forward_sign: int,
+                 duration_weight: float | None, res: HumanResult, err) -> list[dict]:
+    """Every trial of every file, resampled (plus ``duration_weight * log(rise duration)``
+    unless that is None); a bad file is reported, recorded in ``res.failed`` and skipped."""
     trials: list[dict] = []
     for f in files:
         try:
             trajs = read_csv(f, units=units, forward_sign=forward_sign)
-            rows = [(t, resample_x_of_y(t, ds.n_points)) for t in trajs]
-            if timing:
+            rows = [(t, resample_x_of_y(t, n_points)) for t in trajs]
+            if duration_weight is not None:
                 rows = [(t, np.r_[x, duration_weight * np.log(_rise_duration(f, t))])
                         for t, x in rows]
         except TrajectoryError as exc:
@@ -144,43 +185,50 @@ def evaluate_subjects(
             continue
         for t, x in rows:
             trials.append({"file": str(f), "subject": t.subject, "trial": t.trial, "x": x})
-    if not trials:
-        err("error: no usable trajectories; nothing to estimate")
-        return res
+    return trials
 
-    # ---- estimators -----------------------------------------------------------------------
-    cfg = config or preset("fast")
-    bank = _bank(ds, bank_path, log)
+
+def _predictors(data: IRLData, ds: TemplateDataset, methods: Sequence[str], cfg: StudyConfig,
+                model_path, augment_K: int, seed: int, out: Path, res: HumanResult,
+                log) -> dict[str, Callable]:
+    """IRL-TM fitted on the templates and IRL-DANN loaded or trained (thesis section 5.9.5)."""
     predictors = {}
-    if timing:
-        if bank_path is None or bank.duration is None:
-            raise FatalError(f"{bank_path or templates_dir}: field duration: --timing needs a "
-                             f"--bank that records rise durations (scripts/optimal_bank.py)")
-        bank = bank.with_duration_feature(duration_weight)
-        predictors = _timed_predictors(bank, ds.omegas, methods, cfg, seed, log)
-    if "tm" in methods and not timing:
+    if "tm" in methods:
         tm = TemplateMatcher(cfg.tm).fit(data)
         log(f"IRL-TM: {len(ds.omegas)} templates, k={tm.k_:g} (cross-validated)")
         predictors["tm"] = tm.predict
-    if "dann" in methods and not timing:
-        if model_path is not None:
-            try:
-                model = DANN.load(model_path)
-            except (FileNotFoundError, ValueError) as exc:
-                raise FatalError(str(exc)) from exc
-            if model.config.n_points != ds.n_points:
-                raise FatalError(f"{model_path}: model expects {model.config.n_points} points, "
-                                 f"templates have {ds.n_points}")
-            log(f"IRL-DANN: loaded {model_path}")
-        else:
-            log(f"IRL-DANN: training on {len(data)} template trajectories + {augment_K} CNMP "
-                "trajectories per omega ...")
-            model = train_final_dann(data, cfg, augment_K, seed=seed)
-            path = model.save(out / "irl_dann.pt")
-            res.outputs["model"] = path
-            log(f"IRL-DANN: saved {path} (reuse with --model)")
-        predictors["dann"] = model.predict
+    if "dann" in methods:
+        predictors["dann"] = _dann(data, ds.n_points, model_path, cfg, augment_K, seed, out, res,
+                                   log).predict
+    return predictors
 
+
+def _dann(data: IRLData, n_points: int, model_path, cfg: StudyConfig, augment_K: int, seed: int,
+          out: Path, res: HumanResult, log) -> DANN:
+    """Load the IRL-DANN from ``model_path`` or train it on the templates (saved as
+    ``out/irl_dann.pt``)."""
+    if model_path is not None:
+        try:
+            model = DANN.load(model_path)
+        except (FileNotFoundError, ValueError) as exc:
+            raise FatalError(str(exc)) from exc
+        if model.config.n_points != n_points:
+            raise FatalError(f"{model_path}: model expects {model.config.n_points} points, "
+                             f"templates have {n_points}")
+        log(f"IRL-DANN: loaded {model_path}")
+        return model
+    log(f"IRL-DANN: training on {len(data)} template trajectories + {augment_K} CNMP "
+        "trajectories per omega ...")
+    model = train_final_dann(data, cfg, augment_K, seed=seed)
+    path = model.save(out / "irl_dann.pt")
+    res.outputs["model"] = path
+    log(f"IRL-DANN: saved {path} (reuse with --model)")
+    return model
+
+
+def _posteriors(predictors: dict, bank: SimulationBank, npe_path, cfg: StudyConfig, seed: int,
+                out: Path, res: HumanResult, log) -> dict[str, Callable]:
+    """Each method's distributional version: IRL-TM's kernel posterior, IRL-DANN's NPE."""
     posteriors = {}
     if "tm" in predictors:
         kp = KernelPosterior().fit(bank)
@@ -190,25 +238,32 @@ def evaluate_subjects(
     if "dann" in predictors:
         npe = _npe(bank, npe_path, cfg, seed, out, res, log)
         posteriors["dann"] = npe.posterior
+    return posteriors
+
+
+def _misspecification_test(bank: SimulationBank, alpha: float, source, log) -> MisspecificationTest:
+    """The misspecification test fitted on the bank (``source`` names it in errors)."""
     try:
         mis = MisspecificationTest(MisspecConfig(alpha=alpha)).fit(bank)
     except ValueError as exc:
-        raise FatalError(f"{bank_path or templates_dir}: {exc}; pass --bank FILE with more "
-                         f"simulations") from None
+        raise FatalError(f"{source}: {exc}; pass --bank FILE with more simulations") from None
     if mis.min_p >= alpha:
         log(f"warning: {len(bank)} simulations cannot give p < {alpha:g}; nothing can be flagged")
+    return mis
 
-    X = np.stack([t["x"] for t in trials])
-    preds = {m: p(X) for m, p in predictors.items()}
-    posts: dict[str, OmegaPosterior] = {m: p(X) for m, p in posteriors.items()}
+
+def _trial_rows(trials: list[dict], preds: dict, posts: dict, check, alpha: float,
+                log) -> list[dict]:
+    """One row per (trial, method): estimate, posterior summary, misspecification; flagged
+    trials are said in the log."""
     summ = {m: p.summary(0.9) for m, p in posts.items()}
-    check = mis.test(X)
+    rows = []
     for i, t in enumerate(trials):
         if check.flagged[i]:
             log(f"flagged: {t['subject']} trial {t['trial']}: statistic={check.statistic[i]:.4g}, "
                 f"p={check.p_value[i]:.3g} < {alpha:g} ({check.test}); left out of the summary")
-        for m in predictors:
-            res.per_trial.append({
+        for m in preds:
+            rows.append({
                 "subject": t["subject"], "trial": t["trial"], "file": t["file"],
                 "method": METHOD_NAMES[m], "omega": float(preds[m][i]),
                 "posterior_mean": float(summ[m]["mean"][i]),
@@ -216,13 +271,20 @@ def evaluate_subjects(
                 "ci90_low": float(summ[m]["lo"][i]), "ci90_high": float(summ[m]["hi"][i]),
                 "misspec_stat": float(check.statistic[i]), "misspec_p": float(check.p_value[i]),
                 "flagged": bool(check.flagged[i])})
+    return rows
 
-    subjects = list(dict.fromkeys(t["subject"] for t in trials))
-    plot_items: dict[str, list[dict]] = {m: [] for m in predictors}
-    for s in subjects:
+
+def _subject_rows(trials: list[dict], paths: np.ndarray, preds: dict, posts: dict, check,
+                  truth: dict[str, float] | None) -> tuple[list[dict], dict[str, list[dict]]]:
+    """Per (subject, method) over the unflagged trials: mean/std of the estimates and the
+    product posterior; and per method the items of :func:`irl.plots.human_over_templates`
+    (``paths``: the trials' resampled paths, without the timing feature)."""
+    rows = []
+    plot_items: dict[str, list[dict]] = {m: [] for m in preds}
+    for s in dict.fromkeys(t["subject"] for t in trials):
         idx = np.asarray([i for i, t in enumerate(trials) if t["subject"] == s])
         keep = idx[~check.flagged[idx]]
-        for m in predictors:
+        for m in preds:
             v = preds[m][keep]
             row = {"subject": s, "n_trials": len(idx), "method": METHOD_NAMES[m],
                    "omega_mean": float(v.mean()) if v.size else float("nan"),
@@ -237,11 +299,16 @@ def evaluate_subjects(
                            ci90_high=float("nan"))
             if truth is not None:
                 row["omega_true"] = truth.get(s, float("nan"))
-            res.per_subject.append(row)
-            path = X[:, :ds.n_points]  # without the timing feature
-            plot_items[m].append({**row, "X": path[keep] if keep.size else path[idx]})
+            rows.append(row)
+            plot_items[m].append({**row, "X": paths[keep] if keep.size else paths[idx]})
+    return rows, plot_items
 
-    # ---- outputs ----------------------------------------------------------------------------
+
+def _write_outputs(res: HumanResult, out: Path, ds: TemplateDataset,
+                   plot_items: dict[str, list[dict]], *, truth, alpha: float, test: str,
+                   synthetic: bool, log) -> None:
+    """``omega_estimates.csv``, ``omega_per_trial.csv``, ``omega_table.md`` (also logged) and
+    ``human_<method>.png`` in ``out``, recorded in ``res.outputs``."""
     out.mkdir(parents=True, exist_ok=True)
     cols = ["subject", "n_trials", "method", "omega_mean", "omega_std", "n_flagged",
             "posterior_mean", "ci90_low", "ci90_high"]
@@ -253,10 +320,10 @@ def evaluate_subjects(
         out / "omega_per_trial.csv", res.per_trial,
         ["subject", "trial", "file", "method", "omega", "posterior_mean", "posterior_map",
          "ci90_low", "ci90_high", "misspec_stat", "misspec_p", "flagged"], float_format="{:.6f}")
-    table = markdown_table(res.per_subject, [METHOD_NAMES[m] for m in predictors], truth=truth)
+    table = markdown_table(res.per_subject, [METHOD_NAMES[m] for m in plot_items], truth=truth)
     table += (f"\n\nPosterior: mean [90 % credible interval] of the product of the unflagged "
               f"trials' posteriors (IRL-TM: kernel posterior; IRL-DANN: NPE). Flagged: trials "
-              f"with p < {alpha:g} in the test '{check.test}'; they are left out of the subject's "
+              f"with p < {alpha:g} in the test '{test}'; they are left out of the subject's "
               f"estimates (see omega_per_trial.csv).")
     if synthetic:
         table = "_Templates: SYNTHETIC data (irl.synthetic)._\n\n" + table
@@ -268,7 +335,6 @@ def evaluate_subjects(
             items, om, T, S, out / f"human_{m}.png", method=METHOD_NAMES[m],
             synthetic_templates=synthetic)
     log(table)
-    return res
 
 
 def markdown_table(rows: list[dict], methods: list[str], *, truth=None) -> str:
