@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from comtraj import DatasetError, SimulationBank, load_bank, load_dataset
-from irl.synthetic import make_synthetic_dataset
 
 
 def _bank(n=6, group=True):
@@ -78,9 +77,8 @@ def test_load_errors_name_file_and_field(tmp_path):
         load_bank(tmp_path / "junk.npz")
 
 
-def test_from_template_dataset(tmp_path):
-    ds = load_dataset(make_synthetic_dataset(tmp_path / "t", omegas=(0.0, 1.0), n_trials=2,
-                                             n_episodes=3, top_k=2, seed=0))
+def test_from_template_dataset(synthetic_templates):
+    ds = load_dataset(synthetic_templates(omegas=(0.0, 1.0), n_trials=2))
     ep = SimulationBank.from_dataset(ds)
     X, om, _ = ds.episode_trajectories()
     np.testing.assert_array_equal(ep.X, X)

@@ -8,16 +8,14 @@ from comtraj import load_dataset
 from irl import IRLData, TemplateMatcher, TMConfig, stratified_split
 from irl.cnmp import CNMP, CNMPConfig, augment
 from irl.dann import DANN, DANNConfig
-from irl.synthetic import make_synthetic_dataset
 from irl.tm import softmax_omega
 
 torch.set_num_threads(1)
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    root = make_synthetic_dataset(tmp_path_factory.mktemp("syn"), n_trials=10, n_episodes=4,
-                                  top_k=3, seed=1)
+def data(synthetic_templates):
+    root = synthetic_templates(n_trials=10, n_episodes=4, top_k=3, seed=1)
     return IRLData.from_dataset(load_dataset(root))
 
 

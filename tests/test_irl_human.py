@@ -14,16 +14,16 @@ from irl import IRLData
 from irl.cli import evaluate_human_main
 from irl.dann import DANN, DANNConfig
 from irl.posterior import NPE, npe_config
-from irl.synthetic import make_synthetic_dataset, write_synthetic_subjects
+from irl.synthetic import write_synthetic_subjects
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
+def setup(tmp_path_factory, synthetic_templates):
     base = tmp_path_factory.mktemp("human")
-    root = make_synthetic_dataset(base / "tmpl", n_trials=6, n_episodes=3, top_k=2, seed=4)
+    root = synthetic_templates(seed=4)
     model = DANN(DANNConfig(n_steps=300, hidden=64)).fit(IRLData.from_dataset(load_dataset(root)))
     model_path = model.save(base / "model.pt")
     bank = SimulationBank.from_dataset(load_dataset(root))
@@ -222,10 +222,10 @@ def test_bank_option_and_bad_bank(setup, tmp_path, capsys):
 
 
 def test_too_few_simulations_for_the_misspecification_test_is_one_line(setup, tmp_path,
-                                                                          capsys):
+                                                                          capsys,
+                                                                          synthetic_templates):
     _, _, subjects, _ = setup
-    tiny = make_synthetic_dataset(tmp_path / "tiny", omegas=(0.0, 1.0), n_trials=2,
-                                  n_episodes=1, top_k=1, seed=1)
+    tiny = synthetic_templates(omegas=(0.0, 1.0), n_trials=2, n_episodes=1, top_k=1, seed=1)
     code = evaluate_human_main(["--templates", str(tiny), "--methods", "tm", "--out",
                                 str(tmp_path / "o"), str(subjects[0])])
     err = capsys.readouterr().err.strip().splitlines()

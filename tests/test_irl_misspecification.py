@@ -6,14 +6,12 @@ import pytest
 from comtraj import SimulationBank
 from comtraj.preprocess import height_grid
 from irl.misspecification import MisspecConfig, MisspecificationTest, knn_statistic
-from irl.synthetic import synthetic_bank
 
 
 @pytest.fixture(scope="module")
-def fitted():
-    rng = np.random.default_rng(0)
-    train = synthetic_bank(rng.random(600), seed=1)
-    return MisspecificationTest().fit(train), synthetic_bank(rng.random(300), seed=2)
+def fitted(continuous_banks):
+    train, held = continuous_banks(600, 300)
+    return MisspecificationTest().fit(train), held
 
 
 def test_held_out_simulations_not_flagged(fitted):

@@ -20,15 +20,13 @@ from irl.posterior import (
     nearest_node,
     npe_config,
 )
-from irl.synthetic import synthetic_bank
 
 single_thread()
 
 
 @pytest.fixture(scope="module")
-def banks():
-    rng = np.random.default_rng(0)
-    return synthetic_bank(rng.random(1500), seed=1), synthetic_bank(rng.random(600), seed=2)
+def banks(continuous_banks):
+    return continuous_banks(1500, 600)
 
 
 def test_uniform_and_triangular_densities_exact():

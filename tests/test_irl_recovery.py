@@ -90,11 +90,11 @@ def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_pa
     assert list(plain.estimates) == ["tm", "dann", "npe"]
 
 
-def test_recovery_on_subject_csvs_with_known_omegas(tmp_path, capsys):
+def test_recovery_on_subject_csvs_with_known_omegas(tmp_path, capsys, continuous_banks):
     from comtraj import SimulationBank
     from irl.synthetic import write_synthetic_subjects
 
-    train = synthetic_bank(np.random.default_rng(0).uniform(0, 1, 400), seed=1)
+    (train,) = continuous_banks(400)
     train.save(tmp_path / "train.npz")
     write_synthetic_subjects(tmp_path / "subj", {"s_low": 0.1, "s_high": 0.9}, n_trials=3)
     rc = recovery_main(["--train-bank", str(tmp_path / "train.npz"), "--test-subjects",

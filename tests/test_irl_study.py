@@ -13,16 +13,14 @@ from comtraj import load_dataset
 from irl import IRLData
 from irl.report import summary_table
 from irl.study import PRESETS, preset, run_repetition, run_study
-from irl.synthetic import make_synthetic_dataset
 
 torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def root(tmp_path_factory):
-    return make_synthetic_dataset(tmp_path_factory.mktemp("syn"), n_trials=6, n_episodes=3,
-                                  top_k=2, omegas=(0.0, 0.25, 0.5, 0.75, 1.0), seed=2)
+def root(synthetic_templates):
+    return synthetic_templates(omegas=(0.0, 0.25, 0.5, 0.75, 1.0), seed=2)
 
 
 def test_presets():

@@ -134,21 +134,16 @@ def test_conditioned_templates_write_every_omega_and_resume_without_retraining(t
 
 
 
-def _fake_dataset(root, kind, trend, trials, wall):
+def _fake_dataset(root, kind, trend, trials, wall, trend_episodes):
     """Template units with a known lean trend and training wall time (no training)."""
-    from comtraj import Episode, write_manifest, write_unit
+    from comtraj import write_manifest, write_unit
 
     write_manifest(root, {"solver_kind": kind, "solver": {"total_steps": 100}})
     rng = np.random.default_rng(len(kind))
     for trial in range(1, trials + 1):
         for w in np.round(np.linspace(0, 1, 5), 2):
-            eps = []
-            for k in range(10):
-                y = np.linspace(0.7, 1.0, 50)
-                lean = 0.05 + trend * 0.1 * (1 - w) + 0.003 * rng.standard_normal()
-                torque = np.full((50, 3), 100.0 + 200 * (1 - w))
-                eps.append(Episode(np.arange(50) * 0.02, lean * np.sin(np.linspace(0, np.pi, 50)),
-                                   y, torque, 900.0 - k, True, k))
+            eps = trend_episodes(w, rng, n=10, lean_trend=trend, lean_noise=0.003,
+                                 torque_slope=200)
             policy = (f"policies/conditioned/trial_{trial:03d}/policy.zip" if kind == "conditioned"
                       else f"policies/omega_{w:.2f}/trial_{trial:03d}/policy.zip")
             write_unit(root, float(w), trial, eps, metadata={"policy": policy,
@@ -156,9 +151,11 @@ def _fake_dataset(root, kind, trend, trials, wall):
 
 
 @pytest.mark.slow
-def test_compare_solvers_reports_trends_distances_and_the_wall_time_ratio(tmp_path):
-    _fake_dataset(tmp_path / "per", "per-omega", 1.0, 2, wall=100.0)
-    _fake_dataset(tmp_path / "cond", "conditioned", 0.5, 1, wall=250.0)
+def test_compare_solvers_reports_trends_distances_and_the_wall_time_ratio(tmp_path,
+                                                                          trend_episodes):
+    _fake_dataset(tmp_path / "per", "per-omega", 1.0, 2, wall=100.0, trend_episodes=trend_episodes)
+    _fake_dataset(tmp_path / "cond", "conditioned", 0.5, 1, wall=250.0,
+                  trend_episodes=trend_episodes)
     result = subprocess.run([sys.executable, str(ROOT / "scripts" / "compare_solvers.py"),
                              "--per-omega", str(tmp_path / "per"), "--conditioned",
                              str(tmp_path / "cond"), "--no-train", "--out", str(tmp_path / "c")],

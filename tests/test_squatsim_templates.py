@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comtraj import Episode, load_dataset, unit_exists, write_manifest, write_unit
+from comtraj import load_dataset, unit_exists, write_manifest, write_unit
 from squatsim.analysis import analyse
 from squatsim.templates import OptionError, generate_templates, plan_units
 
@@ -88,26 +88,21 @@ def test_unit_seeds_are_distinct_and_reproducible():
     assert a == b and len({u.seed for u in a}) == 9
 
 
-def _synthetic_dataset(root: Path, trend: float) -> None:
+def _synthetic_dataset(root: Path, trend: float, trend_episodes) -> None:
     """Labelled synthetic units (not simulator output): lean and torque fall with omega when
     trend > 0, rise when trend < 0."""
     write_manifest(root, {"source": "synthetic test data"})
     rng = np.random.default_rng(0)
     for w in np.round(np.linspace(0, 1, 6), 1):
         for trial in (1, 2):
-            eps = []
-            for k in range(12):
-                y = np.linspace(0.7, 1.0, 50)
-                s = np.sin(np.linspace(0, np.pi, 50))
-                lean = 0.05 + trend * 0.1 * (1 - w) + 0.005 * rng.standard_normal()
-                torque = np.full((50, 3), 100.0 + trend * 200 * (1 - w) + rng.normal(0, 5))
-                eps.append(Episode(np.arange(50) * 0.02, lean * s, y, torque, 900.0 - k, True, k))
+            eps = trend_episodes(w, rng, n=12, lean_trend=trend, lean_noise=0.005,
+                                 torque_slope=trend * 200, torque_noise=5)
             write_unit(root, float(w), trial, eps, top_k=10)
 
 
 @pytest.mark.parametrize("trend, passes", [(1.0, True), (-1.0, False)])
-def test_analysis_figures_csv_and_spearman_validation(tmp_path, trend, passes):
-    _synthetic_dataset(tmp_path / "t", trend)
+def test_analysis_figures_csv_and_spearman_validation(tmp_path, trend, passes, trend_episodes):
+    _synthetic_dataset(tmp_path / "t", trend, trend_episodes)
     result = analyse(tmp_path / "t", tmp_path / "a")
     assert result["passes"] is passes
     rho = result["spearman"]
