@@ -20,14 +20,24 @@ class DatasetError(ValueError):
     """A missing or malformed file, with a one-line message naming the file and the problem."""
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_file(path: Path, mode: str = "w", **open_kwargs: Any):
     """Open a temporary file beside ``path`` and rename it onto ``path`` when the block ends
-    without error, so a reader never sees a partial file (the temporary one goes on error)."""
+    without error, so a reader never sees a partial file (the temporary one goes on error).
+    The file gets the permissions a plain ``open`` would give it (0666 less the umask), not the
+    temporary file's 0600."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, mode, **open_kwargs) as fh:
             yield fh
         os.replace(tmp, path)
@@ -48,11 +58,24 @@ def json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """``obj`` as sorted, indented JSON, written atomically."""
+def json_default_or_str(obj: Any) -> Any:
+    """:func:`json_default`, and ``str(obj)`` for anything else (configs holding objects)."""
+    try:
+        return json_default(obj)
+    except TypeError:
+        return str(obj)
+
+
+def write_json_atomic(path: Path, obj: Any, *, sort_keys: bool = True,
+                      str_fallback: bool = False) -> Path:
+    """``obj`` as indented JSON (keys sorted unless ``sort_keys=False``), written atomically.
+    numpy values and paths are converted (:func:`json_default`); with ``str_fallback`` any
+    other value is written as its ``str`` instead of raising ``TypeError``."""
+    default = json_default_or_str if str_fallback else json_default
     with atomic_file(path, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=True, default=json_default)
+        json.dump(obj, fh, indent=2, sort_keys=sort_keys, default=default)
         fh.write("\n")
+    return Path(path)
 
 
 def write_rows(path: str | Path, rows: Iterable[dict[str, Any]],

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-import comtraj.dataset as ds_mod
 from comtraj import (
     FORMAT_NAME,
     DatasetError,
@@ -115,11 +114,11 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    real = ds_mod.json.dump
-    monkeypatch.setattr(ds_mod.json, "dump", boom)
+    real = json.dump
+    monkeypatch.setattr(json, "dump", boom)
     with pytest.raises(RuntimeError):
         write_unit(tmp_path, 0.4, 3, _episodes(0.4))
-    monkeypatch.setattr(ds_mod.json, "dump", real)
+    monkeypatch.setattr(json, "dump", real)
     assert not unit_exists(tmp_path, 0.4, 3)
     assert not unit_dir(tmp_path, 0.4, 3).exists()
     assert list((tmp_path / "units").iterdir()) == []  # no temp dirs left behind
@@ -158,3 +157,27 @@ def test_omega_dir_names():
     assert unit_dir("r", 0.3, 3).as_posix() == "r/units/omega_0.30/trial_003"
     assert unit_dir("r", 1.0, 12).parent.name == "omega_1.00"
     assert unit_dir("r", 0.125, 0).parent.name == "omega_0.125"
+
+
+def test_atomic_files_get_the_permissions_of_a_plain_open(tmp_path):
+    import os
+
+    from comtraj.files import atomic_file
+
+    with atomic_file(tmp_path / "a.txt") as fh:
+        fh.write("x")
+    (tmp_path / "b.txt").write_text("x")
+    assert os.stat(tmp_path / "a.txt").st_mode == os.stat(tmp_path / "b.txt").st_mode
+
+
+def test_write_json_atomic_options(tmp_path):
+    from comtraj.files import write_json_atomic
+
+    obj = {"b": np.float64(0.5), "a": np.arange(2), "c": object}
+    with pytest.raises(TypeError, match="not JSON serialisable"):
+        write_json_atomic(tmp_path / "x.json", obj)
+    assert not (tmp_path / "x.json").exists()
+    p = write_json_atomic(tmp_path / "x.json", obj, sort_keys=False, str_fallback=True)
+    assert p.read_text() == json.dumps({"b": 0.5, "a": [0, 1], "c": str(object)}, indent=2) + "\n"
+    assert list(json.loads(write_json_atomic(p, obj, str_fallback=True).read_text())) == [
+        "a", "b", "c"]
