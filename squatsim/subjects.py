@@ -10,6 +10,7 @@ estimated omega.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,40 +52,29 @@ def simulate_subjects(
 ) -> list[dict]:
     """Write one CSV per subject (successful trials only) and ``truth.csv``; return a summary."""
     ds = load_dataset(templates)
-    root, out = Path(templates), Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    root = Path(templates)
     config = ds.manifest.get("config", {})
     env_kwargs = dict(config.get("solver", {}).get("env_kwargs", {}))
     conditioned = config.get("solver_kind") == "conditioned"
-    rng = np.random.default_rng(seed)
-    summary = []
-    for k, s in enumerate(subjects):
+    plays = []
+    for s in subjects:  # every subject's policy is found before anything is played
         units = ds.usable_units if conditioned else [
             u for u in ds.usable_units if np.isclose(u.omega, s.omega)]
         if not units:
             raise ValueError(f"{templates}: no usable policy for omega={s.omega} ({s.name})")
-        unit = max(units, key=lambda u: u.success_rate)
-        policy = load_policy(root / unit.metadata["policy"])
-        body = BodyModel.from_anthropometry(s.height, s.mass, s.sex)  # type: ignore[arg-type]
+        plays.append(max(units, key=lambda u: u.success_rate))
+
+    def attempts(k: int, s: DemoSubject, body: BodyModel) -> Iterator[Attempt]:
+        policy = load_policy(root / plays[k].metadata["policy"])
         extra = {"omega_range": (s.omega, s.omega)} if conditioned else {}
         env = SquatToStandEnv(omega=s.omega, body=body, **env_kwargs, **extra)
-        recorded, attempts = [], 0
-        while len(recorded) < trials and attempts < max_attempts:
-            episode = run_episode(env, policy, seed=seed + 1000 * k + attempts)
-            attempts += 1
-            if not episode.success:
-                continue
-            t, com = observe(episode.time, np.column_stack([episode.com_x, episode.com_y]),
-                             rate_hz, noise_mm / 1000.0, rng)
-            recorded.append(ComTrajectory(t, com[:, 0], com[:, 1], subject=s.name,
-                                          trial=len(recorded) + 1, source=f"simulated {s.name}"))
-        if recorded:
-            write_csv(out / f"{s.name}.csv", recorded)
-        summary.append({"subject": s.name, "omega": s.omega, "height": s.height,
-                        "mass": s.mass, "sex": s.sex, "trials": len(recorded),
-                        "attempts": attempts})
-    write_rows(out / "truth.csv", summary)
-    return summary
+        for attempt in range(max_attempts):
+            episode = run_episode(env, policy, seed=seed + 1000 * k + attempt)
+            yield Attempt(episode.success, episode.termination_reason, episode.time,
+                          np.column_stack([episode.com_x, episode.com_y]))
+
+    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, attempts,
+                            source="simulated {name}")
 
 
 def simulate_optimal_subjects(
@@ -107,31 +97,57 @@ def simulate_optimal_subjects(
     from squatsim.reference import perturbed_starts
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
+    config = OptimalConfig(**WELL_POSED_PHYSICS)
+
+    def attempts(k: int, s: DemoSubject, body: BodyModel) -> Iterator[Attempt]:
+        solver = AnchoredSolver(body, TaskConfig(**WELL_POSED_TASK), config)
+        task = TaskConfig(omega=s.omega, **WELL_POSED_TASK)
+        for x0 in perturbed_starts(body, trials, start_noise, seed + 1000 * k):
+            rep = replay(solver.solve(s.omega, start=x0), body, task, start=x0, config=config)
+            yield Attempt(rep.success, rep.termination_reason, rep.time, rep.com)
+
+    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, attempts,
+                            source="simulated {name} (optimal)", log=log)
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One attempt of a subject to stand up: its outcome and COM path (time (T,), com (T, 2))."""
+
+    success: bool
+    outcome: str
+    time: np.ndarray
+    com: np.ndarray
+
+
+def _record_subjects(out: str | Path, subjects: tuple[DemoSubject, ...], trials: int,
+                     rate_hz: float, noise_mm: float, seed: int,
+                     attempts: Callable[[int, DemoSubject, BodyModel], Iterator[Attempt]],
+                     source: str, log=None) -> list[dict]:
+    """The lab: each subject's attempts until ``trials`` succeed, each success resampled to
+    ``rate_hz`` with Gaussian noise of ``noise_mm``; one CSV per subject and ``truth.csv``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    config = OptimalConfig(**WELL_POSED_PHYSICS)
     rng = np.random.default_rng(seed)
     summary = []
     for k, s in enumerate(subjects):
         body = BodyModel.from_anthropometry(s.height, s.mass, s.sex)  # type: ignore[arg-type]
-        solver = AnchoredSolver(body, TaskConfig(**WELL_POSED_TASK), config)
-        task = TaskConfig(omega=s.omega, **WELL_POSED_TASK)
-        recorded = []
-        for x0 in perturbed_starts(body, trials, start_noise, seed + 1000 * k):
-            rep = replay(solver.solve(s.omega, start=x0), body, task, start=x0, config=config)
-            log(f"{s.name} trial {len(recorded) + 1}: {rep.termination_reason}")
-            if not rep.success:
-                continue
-            t, com = observe(rep.time, rep.com, rate_hz, noise_mm / 1000.0, rng)
-            recorded.append(ComTrajectory(t, com[:, 0], com[:, 1], subject=s.name,
-                                          trial=len(recorded) + 1,
-                                          source=f"simulated {s.name} (optimal)"))
+        recorded, tried = [], 0
+        for attempt in attempts(k, s, body):
+            tried += 1
+            if log:
+                log(f"{s.name} trial {len(recorded) + 1}: {attempt.outcome}")
+            if attempt.success:
+                t, com = observe(attempt.time, attempt.com, rate_hz, noise_mm / 1000.0, rng)
+                recorded.append(ComTrajectory(t, com[:, 0], com[:, 1], subject=s.name,
+                                              trial=len(recorded) + 1,
+                                              source=source.format(name=s.name)))
+            if len(recorded) == trials:
+                break
         if recorded:
             write_csv(out / f"{s.name}.csv", recorded)
         summary.append({"subject": s.name, "omega": s.omega, "height": s.height,
                         "mass": s.mass, "sex": s.sex, "trials": len(recorded),
-                        "attempts": trials})
+                        "attempts": tried})
     write_rows(out / "truth.csv", summary)
     return summary
-
-

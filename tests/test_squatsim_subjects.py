@@ -1,0 +1,57 @@
+"""Demo subjects: the lab records each subject's successful attempts, resampled and noised, and
+refuses a subject without a policy before it records anyone."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import squatsim.subjects as subjects
+from comtraj import Episode, read_csv, write_manifest, write_unit
+
+
+def _episode(seed: int, success: bool) -> Episode:
+    t = np.linspace(0.0, 1.5, 76)
+    y = 0.5 + 0.45 * (1 - np.cos(np.pi * t / 1.5)) / 2
+    x = 0.1 * np.sin(np.pi * t / 1.5) * (1 + 0.01 * seed)
+    return Episode(time=t, com_x=x, com_y=y, torque=np.zeros((76, 3)), episode_return=1.0,
+                   success=success, seed=seed,
+                   termination_reason="success" if success else "lost_footing")
+
+
+@pytest.fixture
+def templates(tmp_path, monkeypatch):
+    """Per-omega templates at 0.2 and 0.5 whose 'policies' succeed unless seed % 3 == 1."""
+    root = tmp_path / "templates"
+    write_manifest(root, {"solver_kind": "per-omega", "omegas": [0.2, 0.5], "trials": 1,
+                          "seed": 0, "solver": {"env_kwargs": {}}})
+    for w in (0.2, 0.5):
+        write_unit(root, w, 1, [_episode(0, True)], top_k=1, seed=0,
+                   metadata={"policy": f"policy_{w}.zip"})
+    monkeypatch.setattr(subjects, "load_policy", lambda path: str(path))
+    monkeypatch.setattr(subjects, "run_episode",
+                        lambda env, policy, seed: _episode(seed, seed % 3 != 1))
+    return root
+
+
+def test_the_lab_records_successes_until_it_has_the_trials(templates, tmp_path):
+    out = tmp_path / "subjects"
+    summary = subjects.simulate_subjects(templates, out, subjects.DEFAULT_SUBJECTS[:2],
+                                         trials=3, max_attempts=4)
+    # subject01's seeds 0-3: 1 fails, so 3 trials take 4 attempts; subject02's 1000-1003: two
+    # fail, so it stops at the attempt limit with 2
+    assert [(r["trials"], r["attempts"]) for r in summary] == [(3, 4), (2, 4)]
+    trials = read_csv(out / "subject01.csv")
+    assert [t.trial for t in trials] == [1, 2, 3]
+    assert all(np.allclose(np.diff(t.time), 0.01) for t in trials)  # the lab's 100 Hz
+    with open(out / "truth.csv") as f:
+        truth = list(csv.DictReader(f))
+    assert [(r["subject"], float(r["omega"])) for r in truth] == [("subject01", 0.2),
+                                                                  ("subject02", 0.5)]
+
+
+def test_a_subject_without_a_policy_is_refused_before_anyone_is_recorded(templates, tmp_path):
+    out = tmp_path / "subjects"
+    with pytest.raises(ValueError, match="no usable policy for omega=0.8"):
+        subjects.simulate_subjects(templates, out, subjects.DEFAULT_SUBJECTS, trials=1)
+    assert not out.exists()
