@@ -85,7 +85,22 @@ class FrameCounter:
         self.episodes = int(episodes)
 
 
-class StagedPerception(gym.ObservationWrapper):
+class _Staged:
+    """The schedule, the counter it reads and whether this wrapper advances it (shared by the
+    single and the vector wrapper)."""
+
+    def _set_stages(self, schedule: StageSchedule | None, counter: FrameCounter | None,
+                    advance: bool) -> None:
+        self.schedule = schedule or StageSchedule()
+        self.counter = counter if counter is not None else FrameCounter()
+        self.advance = advance
+
+    @property
+    def stage(self) -> int:
+        return self.schedule.stage_of(self.counter)
+
+
+class StagedPerception(_Staged, gym.ObservationWrapper):
     """Gymnasium wrapper showing the current stage; advances its counter by 1 per step."""
 
     def __init__(
@@ -96,13 +111,7 @@ class StagedPerception(gym.ObservationWrapper):
         advance: bool = True,
     ):
         super().__init__(env)
-        self.schedule = schedule or StageSchedule()
-        self.counter = counter if counter is not None else FrameCounter()
-        self.advance = advance
-
-    @property
-    def stage(self) -> int:
-        return self.schedule.stage_of(self.counter)
+        self._set_stages(schedule, counter, advance)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -115,7 +124,7 @@ class StagedPerception(gym.ObservationWrapper):
         return apply_stage(observation, self.stage)
 
 
-class VecStagedPerception(VecEnvWrapper):
+class VecStagedPerception(_Staged, VecEnvWrapper):
     """SB3 VecEnv wrapper showing the current stage; advances its counter by num_envs per step.
 
     Terminal observations are masked with the stage in effect at that step (after counting
@@ -130,13 +139,7 @@ class VecStagedPerception(VecEnvWrapper):
         advance: bool = True,
     ):
         super().__init__(venv)
-        self.schedule = schedule or StageSchedule()
-        self.counter = counter if counter is not None else FrameCounter()
-        self.advance = advance
-
-    @property
-    def stage(self) -> int:
-        return self.schedule.stage_of(self.counter)
+        self._set_stages(schedule, counter, advance)
 
     def reset(self) -> np.ndarray:
         return apply_stage(self.venv.reset(), self.stage)
