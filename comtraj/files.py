@@ -47,6 +47,19 @@ def atomic_file(path: Path, mode: str = "w", **open_kwargs: Any):
         raise
 
 
+def unwritable_reason(folder: Path) -> str | None:
+    """Make ``folder`` (and its parents) and write a probe file in it: why that fails, or None
+    when the folder is writable (checked before any work starts)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-probe"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as err:
+        return str(err.strerror or err)
+    return None
+
+
 def json_default(obj: Any) -> Any:
     """numpy scalars and arrays, and paths, as JSON values."""
     if isinstance(obj, np.generic):

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from comtraj.files import atomic_file
+from comtraj.files import atomic_file, unwritable_reason
 from pong.agents import AGENTS, PPOSettings
 from pong.game import PongParams
 from pong.records import CONFIG_FILE, LOG_FILE, RUNS_DIR
@@ -140,13 +140,9 @@ def run_name(cfg: RunConfig) -> str:
 
 
 def _check_output_dir(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write_probe"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as err:
-        raise ExperimentError(f"output folder {out} is not writable: {err.strerror}") from err
+    reason = unwritable_reason(out)
+    if reason:
+        raise ExperimentError(f"output folder {out} is not writable: {reason}")
 
 
 def prepare_output(out: Path, config: dict[str, Any]) -> None:

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import omega_folder
+from comtraj.files import unwritable_reason
 from squatsim.solver import SolverConfig
 from squatsim.task import TASKS
 from squatsim.units import (  # noqa: F401  (Unit, plan_units, policy_dir: this module's API too)
@@ -95,13 +96,9 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
         raise OptionError(f"--workers: must be >= 1, got {workers}")
     if backend not in ("local", "ray"):
         raise OptionError(f"--backend: must be 'local' or 'ray', got {backend!r}")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as err:
-        raise OptionError(f"--out: {out} is not writable ({err.strerror or err})") from err
+    reason = unwritable_reason(out)
+    if reason:
+        raise OptionError(f"--out: {out} is not writable ({reason})")
 
 
 def run_config(preset: str, omegas, trials, steps, solver_kind: str = "per-omega",
