@@ -74,7 +74,8 @@ def write_optimal_templates(
     """Solve every (omega, trial) and write the dataset to ``out`` (resumes finished units).
 
     Each unit is the better of two solves (:class:`~squatsim.optimal.AnchoredSolver`): warm
-    from the unit before it, and from the nearest cold anchor of ``anchors``."""
+    from the unit before it (odd trials up the omegas, even trials down), and from the nearest
+    cold anchor of ``anchors``."""
     task = dict(WELL_POSED_TASK if task is None else task)
     config = config or OptimalConfig(**WELL_POSED_PHYSICS)
     if trials < 1:
@@ -97,7 +98,9 @@ def write_optimal_templates(
     })
     solver = AnchoredSolver(body, TaskConfig(**task), config, anchors, log=log)
     for trial, x0 in enumerate(starts, start=1):
-        for omega in omegas:
+        # up the omegas, then down for the next trial: each solve's chain seed is the omega
+        # next to it, not the other end of the grid
+        for omega in (omegas if trial % 2 else omegas[::-1]):
             if unit_exists(out, omega, trial):
                 continue
             t0 = time.perf_counter()
