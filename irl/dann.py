@@ -22,9 +22,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from comtraj import TemplateDataset
 from irl._torch import load_standardised_model, save_model, seed_all, to_tensor
-from irl.data import IRLData, as_xy
+from irl.data import as_bank
 
 MODEL_FORMAT = "irl-dann"
 MODEL_VERSION = 1
@@ -80,13 +79,12 @@ class DANN:
     def _bound(self, raw: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(raw) if self.config.output == "sigmoid" else raw
 
-    def fit(
-        self,
-        data: IRLData | TemplateDataset | np.ndarray,
-        omega: np.ndarray | None = None,
-    ) -> DANN:
-        """Train on trajectories ``X (n, n_points)`` with labels ``omega (n,)``."""
-        X, om = as_xy(data, omega)
+    def fit(self, X, omega=None, group=None) -> DANN:
+        """Train on trajectories ``X (n, n_points)`` with labels ``omega (n,)`` (or a bank or
+        dataset alone, :func:`irl.data.as_bank`); ``group`` is accepted for the one signature
+        but not used."""
+        bank = as_bank(X, omega, group)
+        X, om = bank.X, bank.omega
         cfg = self.config
         if X.shape[1] != cfg.n_points:
             raise ValueError(f"X has {X.shape[1]} points, config.n_points = {cfg.n_points}")

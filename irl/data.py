@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from comtraj import TemplateDataset
+from comtraj import SimulationBank, TemplateDataset
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,18 +76,34 @@ class IRLData:
         )
 
 
-def as_xy(data: IRLData | TemplateDataset | np.ndarray, omega: np.ndarray | None = None):
-    """Coerce ``(IRLData | TemplateDataset | X, omega)`` to a pair of float arrays."""
-    if isinstance(data, TemplateDataset):
-        data = IRLData.from_dataset(data)
-    if isinstance(data, IRLData):
-        if omega is not None:
-            raise ValueError("omega must not be given with an IRLData/TemplateDataset")
-        return data.X, data.omega
+def as_bank(X, omega=None, group=None) -> SimulationBank:
+    """The fitting data of every IRL estimator's ``fit(X, omega, group=None)`` as a bank.
+
+    ``X`` is a :class:`comtraj.SimulationBank` alone, a :class:`comtraj.TemplateDataset` alone
+    (its trial-level data: one mean trajectory per (omega, trial) unit, the thesis's unit), an
+    :class:`IRLData` alone, or an array ``X (n, n_points)`` with ``omega (n,)`` and optionally
+    ``group (n,)``. Arguments in another order fail with a one-line ``ValueError`` naming the
+    argument (``X`` must be 2-D, ``omega`` 1-D).
+    """
+    if isinstance(X, TemplateDataset):
+        X = SimulationBank.from_dataset(X, level="trial")
+    elif isinstance(X, IRLData):
+        X = SimulationBank(X.omega, X.X)
+    if isinstance(X, SimulationBank):
+        if omega is not None or group is not None:
+            raise ValueError("give either a SimulationBank (or dataset) alone or X, omega (and "
+                             "group), not both")
+        return X
     if omega is None:
-        raise ValueError("omega labels are required with an array X")
-    d = IRLData(data, omega)
-    return d.X, d.omega
+        raise ValueError("omega is required with an array X: fit(X, omega, group=None)")
+    X, omega = np.asarray(X, dtype=np.float64), np.asarray(omega, dtype=np.float64)
+    if X.ndim != 2:
+        raise ValueError(f"X must be 2-D (n, n_points), got shape {X.shape}: the order is "
+                         f"fit(X, omega, group=None)")
+    if omega.ndim != 1:
+        raise ValueError(f"omega must be 1-D (n,), got shape {omega.shape}: the order is "
+                         f"fit(X, omega, group=None)")
+    return SimulationBank(omega, X, group)
 
 
 def stratified_split(

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from comtraj import SimulationBank, pairwise_similarity
-from irl.posterior import as_bank
+from irl.data import as_bank
 
 
 @dataclass(frozen=True)
@@ -72,9 +72,10 @@ class MisspecificationTest:
     reference_: np.ndarray | None = None
     null_: np.ndarray | None = None
 
-    def fit(self, omega, X=None, group=None) -> MisspecificationTest:
-        """Reference = the whole bank; null = each simulation against the others (see module)."""
-        bank: SimulationBank = as_bank(omega, X, group)
+    def fit(self, X, omega=None, group=None) -> MisspecificationTest:
+        """Reference = the whole bank; null = each simulation against the others (see module).
+        ``X, omega[, group]`` or a bank alone (:func:`irl.data.as_bank`); omega is not used."""
+        bank: SimulationBank = as_bank(X, omega, group)
         k = self.config.k_neighbours
         if len(bank) < k + 2:
             raise ValueError(f"the misspecification test needs more than {k + 1} simulations, "

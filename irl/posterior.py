@@ -10,8 +10,8 @@
   ``n_bins`` equal bins of [0, 1], trained on simulated (omega, X) pairs by minimising
   ``-log q(omega | X)`` (a histogram density, normalised by construction).
 
-sbi-like: build an estimator, ``fit(omega, X)`` (or ``fit(bank)``) on simulations, query
-``posterior(X)`` on observations. See docs/irl.md (posteriors) and docs/deviations.md.
+sbi-like: build an estimator, ``fit(X, omega, group=None)`` (or ``fit(bank)``) on simulations,
+query ``posterior(X)`` on observations. See docs/irl.md (posteriors) and docs/deviations.md.
 
 Kernel posterior. With templates at nodes ``w_1 < ... < w_m`` and IRL-TM weights
 ``p_j = softmax(-k d)_j``, the density is ``sum_j p_j phi_j(omega)``, where ``phi_j`` is the hat
@@ -34,7 +34,7 @@ import torch
 from comtraj import SimulationBank, pairwise_similarity
 from irl._torch import load_standardised_model, save_model, seed_all, to_tensor
 from irl.dann import DANNConfig, build_mlp
-from irl.data import group_folds, holdout_mask
+from irl.data import as_bank, group_folds, holdout_mask
 from irl.tm import build_templates, cv_template_distances, softmax_weights
 
 N_CELLS = 200
@@ -42,17 +42,6 @@ NPE_FORMAT = "irl-npe"
 NPE_VERSION = 1
 THESIS_GRID = tuple(round(0.1 * i, 1) for i in range(11))
 LOG_K_GRID = tuple(float(2.0 ** (i / 2)) for i in range(0, 27))  # 1 ... 8192, half-octaves
-
-
-def as_bank(omega, X=None, group=None) -> SimulationBank:
-    """``(omega, X[, group])`` or a :class:`SimulationBank` as a validated bank."""
-    if isinstance(omega, SimulationBank):
-        if X is not None or group is not None:
-            raise ValueError("give either a SimulationBank or omega, X (and group), not both")
-        return omega
-    if X is None:
-        raise ValueError("X is required with an omega array")
-    return SimulationBank(omega, X, group)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,7 +252,7 @@ def hat_basis(nodes: np.ndarray, n_cells: int = N_CELLS, n_sub: int = 16) -> np.
 
 @dataclass(eq=False)
 class KernelPosterior:
-    """IRL-TM as a posterior: ``fit(omega, X)`` on simulations, ``posterior(X)``."""
+    """IRL-TM as a posterior: ``fit(X, omega)`` on simulations, ``posterior(X)``."""
 
     config: KernelConfig = field(default_factory=KernelConfig)
     nodes_: np.ndarray | None = None
@@ -285,9 +274,10 @@ class KernelPosterior:
         u = np.unique(omega)
         return u if 2 <= u.size <= self.config.max_nodes else np.asarray(THESIS_GRID)
 
-    def fit(self, omega, X=None, group=None) -> KernelPosterior:
-        """Templates from nearest-node labels; ``k`` by held-out log score unless fixed."""
-        bank = as_bank(omega, X, group)
+    def fit(self, X, omega=None, group=None) -> KernelPosterior:
+        """Templates from nearest-node labels; ``k`` by held-out log score unless fixed.
+        ``X, omega[, group]`` or a bank alone (:func:`irl.data.as_bank`)."""
+        bank = as_bank(X, omega, group)
         nodes = self.grid_for(bank.omega)
         labels = nearest_node(bank.omega, nodes)
         self.nodes_, self.templates_ = build_templates(bank.X, labels)
@@ -388,7 +378,7 @@ class NPEConfig:
 
 @dataclass(eq=False)
 class NPE:
-    """Neural posterior estimator: ``fit(omega, X)``, ``posterior(X)``, ``save``, ``load``."""
+    """Neural posterior estimator: ``fit(X, omega)``, ``posterior(X)``, ``save``, ``load``."""
 
     config: NPEConfig = field(default_factory=NPEConfig)
     info: dict = field(default_factory=dict)
@@ -409,9 +399,10 @@ class NPE:
         ce = torch.nn.functional.cross_entropy(self.net(Xt), bt)
         return ce - float(np.log(self.config.n_bins))
 
-    def fit(self, omega, X=None, group=None) -> NPE:
-        """Train on simulations; early stopping on a held-out share of whole groups."""
-        bank = as_bank(omega, X, group)
+    def fit(self, X, omega=None, group=None) -> NPE:
+        """Train on simulations ``X, omega[, group]`` or a bank alone (:func:`irl.data.as_bank`);
+        early stopping on a held-out share of whole groups."""
+        bank = as_bank(X, omega, group)
         cfg, tc = self.config, self.config.trunk
         if bank.n_points != tc.n_points:
             raise ValueError(f"X has {bank.n_points} points, config.trunk.n_points = "

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from comtraj import TemplateDataset, pairwise_similarity
-from irl.data import IRLData, as_xy, stratified_folds
+from comtraj import pairwise_similarity
+from irl.data import as_bank, stratified_folds
 
 K_GRID = tuple(2**i for i in range(9))  # 1, 2, 4, ..., 256
 
@@ -105,11 +105,13 @@ class TemplateMatcher:
     k_: float | None = None
     cv_mse_: np.ndarray | None = None  # CV MSE per k in config.k_grid
 
-    def fit(
-        self, data: IRLData | TemplateDataset | np.ndarray, omega: np.ndarray | None = None
-    ) -> TemplateMatcher:
-        """Build the templates from all of ``data``; select ``k`` by CV unless fixed."""
-        X, om = as_xy(data, omega)
+    def fit(self, X, omega=None, group=None) -> TemplateMatcher:
+        """Build the templates from all of ``X (n, n_points)`` labelled ``omega (n,)`` (or a
+        bank or dataset alone, :func:`irl.data.as_bank`); select ``k`` by CV unless fixed.
+        ``group`` is accepted for the one signature but not used: the folds are stratified by
+        omega."""
+        bank = as_bank(X, omega, group)
+        X, om = bank.X, bank.omega
         self.template_omegas_, self.templates_ = build_templates(X, om)
         if self.config.k is not None:
             self.k_ = float(self.config.k)

@@ -135,3 +135,29 @@ def test_dann_load_errors_name_file(tmp_path):
     (tmp_path / "bad.pt.json").write_text('{"format": "x", "version": 1}')
     with pytest.raises(ValueError, match="bad.pt.json"):
         DANN.load(tmp_path / "bad.pt")
+
+
+def test_fit_has_one_argument_order_and_refuses_the_old_one():
+    """``fit(X, omega, group=None)`` everywhere; ``fit(omega, X)`` (the old posterior order)
+    fails with a one-line error naming the argument instead of fitting nonsense."""
+    from comtraj import SimulationBank
+    from irl.misspecification import MisspecificationTest
+    from irl.posterior import NPE, KernelPosterior, npe_config
+
+    rng = np.random.default_rng(0)
+    om = np.repeat(np.linspace(0, 1, 5), 8)
+    X = rng.normal(0, 0.01, (om.size, 60)) + om[:, None] * np.linspace(0, 1, 60)
+    g = np.arange(om.size) // 2
+    fitters = [TemplateMatcher(TMConfig(k=4)), DANN(DANNConfig(n_steps=2)),
+               KernelPosterior(), NPE(npe_config(n_steps=2)), MisspecificationTest()]
+    for est in fitters:
+        est.fit(X, om, g)
+        est.fit(SimulationBank(om, X, g))
+        with pytest.raises(ValueError, match=r"^X must be 2-D \(n, n_points\), got shape \(40,\)"):
+            est.fit(om, X, g)
+        with pytest.raises(ValueError, match=r"^omega must be 1-D"):
+            est.fit(X, X)
+        with pytest.raises(ValueError, match="omega is required"):
+            est.fit(X)
+        with pytest.raises(ValueError, match="not both"):
+            est.fit(SimulationBank(om, X), om)

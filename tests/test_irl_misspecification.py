@@ -38,8 +38,8 @@ def test_groups_excluded_from_null_and_config():
     base = rng.normal(0, 1, (10, 60))
     X = np.repeat(base, 3, axis=0) + rng.normal(0, 1e-3, (30, 60))  # 3 near-copies per group
     g = np.repeat(np.arange(10), 3)
-    with_g = MisspecificationTest(MisspecConfig(k_neighbours=1)).fit(np.full(30, 0.5), X, g)
-    without = MisspecificationTest(MisspecConfig(k_neighbours=1)).fit(np.full(30, 0.5), X)
+    with_g = MisspecificationTest(MisspecConfig(k_neighbours=1)).fit(X, np.full(30, 0.5), g)
+    without = MisspecificationTest(MisspecConfig(k_neighbours=1)).fit(X, np.full(30, 0.5))
     assert with_g.null_.min() > 100 * without.null_.max()  # siblings never count as neighbours
     assert knn_statistic(np.array([[3.0, 1.0, 2.0]]), 2)[0] == 1.5
     with pytest.raises(ValueError, match="invalid MisspecConfig"):

@@ -103,7 +103,7 @@ def test_kernel_posterior_calibrated_and_k_by_log_score(banks):
     assert rmse < 0.4 * np.sqrt(1 / 12)
     cov = coverage_curve(post, test.omega, (0.5, 0.9))
     assert np.abs(cov - [0.5, 0.9]).max() <= 0.05, cov
-    grid = KernelPosterior().fit(np.repeat([0.0, 0.5, 1.0], 20), train.X[:60])
+    grid = KernelPosterior().fit(train.X[:60], np.repeat([0.0, 0.5, 1.0], 20))
     np.testing.assert_array_equal(grid.nodes_, [0.0, 0.5, 1.0])  # grid bank: its own omegas
     fixed = KernelPosterior(KernelConfig(k=8.0, template_grid=(0.0, 0.25, 0.5, 0.75, 1.0)))
     fixed.fit(train)
@@ -157,8 +157,8 @@ def test_kernel_posterior_weights_templates_by_the_bank_prior():
     omega = rng.uniform(0, 1, 3000)
     omega = omega[rng.uniform(0, 1, omega.size) < 0.2 + 0.8 * omega]  # fewer low omegas
     X = rng.normal(0, 0.1, (omega.size, 60)) + np.linspace(0, 1, 60)
-    fitted = KernelPosterior().fit(omega, X)
-    flat = KernelPosterior(KernelConfig(node_prior="uniform")).fit(omega, X)
+    fitted = KernelPosterior().fit(X, omega)
+    flat = KernelPosterior(KernelConfig(node_prior="uniform")).fit(X, omega)
     test = rng.normal(0, 0.1, (200, 60)) + np.linspace(0, 1, 60)
     assert abs(fitted.predict(test).mean() - omega.mean()) < 0.03
     assert abs(flat.predict(test).mean() - 0.5) < 0.03 < omega.mean() - 0.5
