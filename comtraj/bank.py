@@ -97,6 +97,11 @@ class SimulationBank:
         return int(self.X.shape[1])
 
     @property
+    def omegas(self) -> np.ndarray:
+        """Sorted distinct omegas."""
+        return np.unique(self.omega)
+
+    @property
     def synthetic(self) -> bool:
         """Whether ``meta`` says the bank was drawn from a synthetic model, not simulated."""
         return bool(self.meta.get("synthetic"))

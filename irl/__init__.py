@@ -2,6 +2,9 @@
 
 Estimators (sbi-like: build, ``fit`` on simulations, ``predict`` on observations):
 
+All of them fit on a :class:`comtraj.SimulationBank` (or arrays ``X, omega``): for a template
+dataset, ``SimulationBank.from_dataset(ds, level="trial")``, one mean trajectory per unit.
+
 * :class:`irl.tm.TemplateMatcher` - IRL-TM, softmax-weighted template matching (section 5.7).
 * :class:`irl.cnmp.CNMP` - conditional neural movement primitive used for data augmentation
   (section 5.8.1), and :func:`irl.cnmp.augment` for one CNMP per omega.
@@ -20,7 +23,7 @@ Studies and reports: :mod:`irl.study` (Algorithm 5 and the TM/DANN comparison), 
 squatsim: data come through :mod:`comtraj` (template datasets and CSV files).
 """
 
-from irl.data import IRLData, stratified_split
+from irl.data import as_bank, stratified_split
 from irl.tm import TemplateMatcher, TMConfig
 
-__all__ = ["IRLData", "TMConfig", "TemplateMatcher", "stratified_split"]
+__all__ = ["TMConfig", "TemplateMatcher", "as_bank", "stratified_split"]

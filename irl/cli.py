@@ -55,16 +55,15 @@ def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "fast",
     """``squatsim irl`` as a function: the study on ``templates``, its outputs in ``out``, the
     summary printed; returns the exit status (2: the dataset cannot be read)."""
     templates, out = Path(templates), Path(out)
-    from comtraj import DatasetError, load_dataset
+    from comtraj import DatasetError, SimulationBank, load_dataset
     from irl._torch import single_thread
-    from irl.data import IRLData
     from irl.report import summary_table, write_study_outputs
     from irl.study import preset, run_study, train_final_dann
 
     single_thread()
     try:
         ds = load_dataset(templates)
-        data = IRLData.from_dataset(ds, level)
+        data = SimulationBank.from_dataset(ds, level)
     except (DatasetError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -254,10 +253,9 @@ def bench_main(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     """Wall times: IRL-TM on 10,000 trajectories, one IRL-DANN repetition, one CNMP."""
     import tempfile
 
-    from comtraj import load_dataset
+    from comtraj import SimulationBank, load_dataset
     from irl._torch import single_thread
     from irl.cnmp import CNMP
-    from irl.data import IRLData
     from irl.study import THESIS_K_GRID, StudyConfig, preset, run_repetition
     from irl.synthetic import make_synthetic_dataset
     from irl.tm import TemplateMatcher
@@ -273,7 +271,7 @@ def bench_main(argv: Sequence[str] | None = None, prog: str | None = None) -> in
         make_synthetic_dataset(tmp)
         a.templates = Path(tmp)
         print(f"(SYNTHETIC templates in {tmp})")
-    data = IRLData.from_dataset(load_dataset(a.templates))
+    data = SimulationBank.from_dataset(load_dataset(a.templates), level="trial")
     rng = np.random.default_rng(0)
     Xq = data.X[rng.integers(0, len(data), a.n)] + rng.normal(0, 0.01, (a.n, data.n_points))
     tm = TemplateMatcher().fit(data)

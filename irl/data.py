@@ -1,94 +1,25 @@
-"""Training/evaluation data for the IRL estimators: resampled trajectories with omega labels."""
+"""The IRL estimators' data: every estimator fits on a :class:`comtraj.SimulationBank` (labelled
+resampled trajectories; the one container, validated once), given alone or as arrays
+(:func:`as_bank`), and the stratified splits and folds used to cross-validate on it."""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
 from comtraj import SimulationBank, TemplateDataset
 
 
-@dataclass(frozen=True, eq=False)
-class IRLData:
-    """Resampled trajectories ``X (n, n_points)`` with labels ``omega (n,)`` and ``trial (n,)``.
-
-    Validates shapes, finiteness and ``0 <= omega <= 1`` on construction.
-    """
-
-    X: np.ndarray
-    omega: np.ndarray
-    trial: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        X = np.array(self.X, dtype=np.float64)
-        om = np.array(self.omega, dtype=np.float64).reshape(-1)
-        if X.ndim != 2:
-            raise ValueError(f"X must be (n, n_points), got shape {X.shape}")
-        if om.shape != (X.shape[0],):
-            raise ValueError(f"omega shape {om.shape} does not match X rows {X.shape[0]}")
-        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(om))):
-            raise ValueError("X and omega must be finite")
-        if om.size and (om.min() < 0 or om.max() > 1):
-            raise ValueError(f"omega must lie in [0, 1], got range [{om.min()}, {om.max()}]")
-        tr = None
-        if self.trial is not None:
-            tr = np.array(self.trial).reshape(-1)
-            if tr.shape != om.shape:
-                raise ValueError(f"trial shape {tr.shape} != omega shape {om.shape}")
-        for a in (X, om) + ((tr,) if tr is not None else ()):
-            a.setflags(write=False)
-        object.__setattr__(self, "X", X)
-        object.__setattr__(self, "omega", om)
-        object.__setattr__(self, "trial", tr)
-
-    def __len__(self) -> int:
-        return int(self.X.shape[0])
-
-    @property
-    def n_points(self) -> int:
-        return int(self.X.shape[1])
-
-    @property
-    def omegas(self) -> np.ndarray:
-        """Sorted unique labels."""
-        return np.unique(self.omega)
-
-    @classmethod
-    def from_dataset(cls, ds: TemplateDataset, level: str = "trial") -> IRLData:
-        """From a template dataset: ``level="trial"`` (one mean trajectory per (omega, trial),
-        the thesis's unit of data) or ``"episode"`` (the top-k episodes individually)."""
-        if level == "trial":
-            X, om, tr = ds.trial_trajectories()
-        elif level == "episode":
-            X, om, tr = ds.episode_trajectories()
-        else:
-            raise ValueError(f"level must be 'trial' or 'episode', got {level!r}")
-        if X.shape[0] == 0:
-            raise ValueError(f"{ds.root}: the template dataset has no usable units")
-        return cls(X, om, tr)
-
-    def take(self, index: np.ndarray) -> IRLData:
-        """Rows ``index`` as a new :class:`IRLData`."""
-        index = np.asarray(index)
-        return IRLData(
-            self.X[index], self.omega[index], None if self.trial is None else self.trial[index]
-        )
-
-
 def as_bank(X, omega=None, group=None) -> SimulationBank:
     """The fitting data of every IRL estimator's ``fit(X, omega, group=None)`` as a bank.
 
     ``X`` is a :class:`comtraj.SimulationBank` alone, a :class:`comtraj.TemplateDataset` alone
-    (its trial-level data: one mean trajectory per (omega, trial) unit, the thesis's unit), an
-    :class:`IRLData` alone, or an array ``X (n, n_points)`` with ``omega (n,)`` and optionally
+    (its trial-level bank: one mean trajectory per (omega, trial) unit, the thesis's unit of
+    data), or an array ``X (n, n_points)`` with ``omega (n,)`` and optionally
     ``group (n,)``. Arguments in another order fail with a one-line ``ValueError`` naming the
     argument (``X`` must be 2-D, ``omega`` 1-D).
     """
     if isinstance(X, TemplateDataset):
         X = SimulationBank.from_dataset(X, level="trial")
-    elif isinstance(X, IRLData):
-        X = SimulationBank(X.omega, X.X)
     if isinstance(X, SimulationBank):
         if omega is not None or group is not None:
             raise ValueError("give either a SimulationBank (or dataset) alone or X, omega (and "

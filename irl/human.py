@@ -49,7 +49,6 @@ from comtraj import (
 from comtraj.files import write_rows
 from irl import plots
 from irl.dann import DANN
-from irl.data import IRLData
 from irl.misspecification import MisspecConfig, MisspecificationTest
 from irl.posterior import NPE, KernelPosterior, NPEConfig, OmegaPosterior
 from irl.study import StudyConfig, preset, train_final_dann
@@ -154,11 +153,11 @@ def evaluate_subjects(
     return res
 
 
-def _load_templates(templates_dir, log) -> tuple[TemplateDataset, IRLData, bool]:
+def _load_templates(templates_dir, log) -> tuple[TemplateDataset, SimulationBank, bool]:
     """The template dataset, its IRL data and whether it is synthetic (said in the log)."""
     try:
         ds = load_dataset(templates_dir)
-        data = IRLData.from_dataset(ds)
+        data = SimulationBank.from_dataset(ds, level="trial")
     except (DatasetError, ValueError) as exc:
         raise FatalError(str(exc)) from exc
     synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
@@ -188,7 +187,7 @@ def _read_trials(files, n_points: int, units: str, forward_sign: int,
     return trials
 
 
-def _predictors(data: IRLData, ds: TemplateDataset, methods: Sequence[str], cfg: StudyConfig,
+def _predictors(data: SimulationBank, ds: TemplateDataset, methods: Sequence[str], cfg: StudyConfig,
                 model_path, augment_K: int, seed: int, out: Path, res: HumanResult,
                 log) -> dict[str, Callable]:
     """IRL-TM fitted on the templates and IRL-DANN loaded or trained (thesis section 5.9.5)."""
@@ -203,8 +202,8 @@ def _predictors(data: IRLData, ds: TemplateDataset, methods: Sequence[str], cfg:
     return predictors
 
 
-def _dann(data: IRLData, n_points: int, model_path, cfg: StudyConfig, augment_K: int, seed: int,
-          out: Path, res: HumanResult, log) -> DANN:
+def _dann(data: SimulationBank, n_points: int, model_path, cfg: StudyConfig, augment_K: int,
+          seed: int, out: Path, res: HumanResult, log) -> DANN:
     """Load the IRL-DANN from ``model_path`` or train it on the templates (saved as
     ``out/irl_dann.pt``)."""
     if model_path is not None:

@@ -29,9 +29,10 @@ from multiprocessing import get_context
 import numpy as np
 from scipy import stats
 
+from comtraj import SimulationBank
 from irl.cnmp import CNMPConfig, augment
 from irl.dann import DANN, DANNConfig
-from irl.data import IRLData, stratified_split
+from irl.data import stratified_split
 from irl.tm import TemplateMatcher, TMConfig
 
 THESIS_K_GRID = tuple(range(0, 501, 50))
@@ -154,7 +155,7 @@ class StudyResult:
     """Aggregated results of :func:`run_study` (arrays; see :meth:`metrics`)."""
 
     config: StudyConfig
-    data: IRLData
+    data: SimulationBank
     reps: list[dict]
 
     # ---- IRL-TM -------------------------------------------------------------------------
@@ -275,7 +276,7 @@ def _welch(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
 
 
 def run_study(
-    data: IRLData,
+    data: SimulationBank,
     config: StudyConfig,
     *,
     workers: int = 1,
@@ -304,7 +305,7 @@ def run_study(
 
 
 def train_final_dann(
-    data: IRLData, config: StudyConfig, K: int, *, seed: int | None = None
+    data: SimulationBank, config: StudyConfig, K: int, *, seed: int | None = None
 ) -> DANN:
     """IRL-DANN trained on *all* trajectories plus ``K`` CNMP trajectories per omega (for
     evaluating new subjects without retraining)."""

@@ -86,6 +86,11 @@ def test_from_template_dataset(synthetic_templates):
     assert np.unique(ep.group).size == 4 and ep.synthetic  # one group per (omega, trial) unit
     tr = SimulationBank.from_dataset(ds, level="trial")
     assert len(tr) == 4 and np.array_equal(tr.group, np.arange(4))
+    X, om, _ = ds.trial_trajectories()  # the IRL estimators' unit of data
+    np.testing.assert_array_equal(tr.X, X)
+    np.testing.assert_array_equal(tr.omega, om)
+    np.testing.assert_array_equal(tr.omegas, [0.0, 1.0])
+    np.testing.assert_array_equal(tr.omegas, ds.omegas)
 
 
 def test_durations_are_validated():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from comtraj import load_dataset
-from irl import IRLData, TemplateMatcher, TMConfig, stratified_split
+from comtraj import SimulationBank, load_dataset
+from irl import TemplateMatcher, TMConfig, stratified_split
 from irl.cnmp import CNMP, CNMPConfig, augment
 from irl.dann import DANN, DANNConfig
 from irl.tm import softmax_omega
@@ -14,9 +14,13 @@ torch.set_num_threads(1)
 
 
 @pytest.fixture(scope="module")
-def data(synthetic_templates):
-    root = synthetic_templates(n_trials=10, n_episodes=4, top_k=3, seed=1)
-    return IRLData.from_dataset(load_dataset(root))
+def ds(synthetic_templates):
+    return load_dataset(synthetic_templates(n_trials=10, n_episodes=4, top_k=3, seed=1))
+
+
+@pytest.fixture(scope="module")
+def data(ds):
+    return SimulationBank.from_dataset(ds, level="trial")
 
 
 def _split(data, seed=0):
@@ -24,13 +28,16 @@ def _split(data, seed=0):
     return data.take(tr), data.take(te)
 
 
-def test_irl_data_validates():
-    with pytest.raises(ValueError, match="omega must lie"):
-        IRLData(np.zeros((2, 60)), [0.5, 1.5])
-    with pytest.raises(ValueError, match="does not match"):
-        IRLData(np.zeros((2, 60)), [0.5])
-    with pytest.raises(ValueError, match="finite"):
-        IRLData(np.full((1, 60), np.nan), [0.5])
+def test_fit_validates_through_the_bank(ds, data):
+    """Arrays given to ``fit`` are checked by :class:`comtraj.SimulationBank`, the one container."""
+    with pytest.raises(ValueError, match="outside"):
+        TemplateMatcher().fit(np.zeros((2, 60)), [0.5, 1.5])
+    with pytest.raises(ValueError, match="field 'omega': shape"):
+        DANN().fit(np.zeros((2, 60)), [0.5])
+    with pytest.raises(ValueError, match="non-finite"):
+        TemplateMatcher().fit(np.full((1, 60), np.nan), [0.5])
+    from_ds = TemplateMatcher().fit(ds)  # a dataset alone: its trial-level bank
+    np.testing.assert_array_equal(from_ds.templates_, TemplateMatcher().fit(data).templates_)
 
 
 def test_stratified_split_keeps_every_omega(data):

@@ -10,7 +10,6 @@ import pytest
 import torch
 
 from comtraj import SimulationBank, load_dataset
-from irl import IRLData
 from irl.cli import evaluate_human_main
 from irl.dann import DANN, DANNConfig
 from irl.posterior import NPE, npe_config
@@ -24,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 def setup(tmp_path_factory, synthetic_templates):
     base = tmp_path_factory.mktemp("human")
     root = synthetic_templates(seed=4)
-    model = DANN(DANNConfig(n_steps=300, hidden=64)).fit(IRLData.from_dataset(load_dataset(root)))
+    model = DANN(DANNConfig(n_steps=300, hidden=64)).fit(load_dataset(root))
     model_path = model.save(base / "model.pt")
     bank = SimulationBank.from_dataset(load_dataset(root))
     NPE(npe_config(n_steps=300, seed=0)).fit(bank).save(base / "npe.pt")

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from comtraj import load_dataset
-from irl import IRLData
+from comtraj import SimulationBank, load_dataset
 from irl.report import summary_table
 from irl.study import PRESETS, preset, run_repetition, run_study
 
@@ -33,7 +32,7 @@ def test_presets():
 
 @pytest.mark.slow
 def test_repetition_shares_test_set_and_is_seeded(root):
-    d = IRLData.from_dataset(load_dataset(root))
+    d = SimulationBank.from_dataset(load_dataset(root), level="trial")
     cfg = preset("smoke")
     r1 = run_repetition(d.X, d.omega, cfg, 0)
     r2 = run_repetition(d.X, d.omega, cfg, 0)
@@ -46,7 +45,7 @@ def test_repetition_shares_test_set_and_is_seeded(root):
 
 
 def test_study_metrics(root):
-    d = IRLData.from_dataset(load_dataset(root))
+    d = SimulationBank.from_dataset(load_dataset(root), level="trial")
     res = run_study(d, preset("smoke"))
     m = res.metrics()
     assert m["dann"]["best_K"] in preset("smoke").K_grid
