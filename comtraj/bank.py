@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from comtraj.dataset import TemplateDataset, _now
-from comtraj.files import DatasetError, atomic_file, read_format_json, write_json_atomic
+from comtraj.dataset import TemplateDataset
+from comtraj.files import DatasetError, atomic_file, read_format_json, utc_now, write_json_atomic
 
 BANK_FORMAT = "comtraj-simulation-bank"
 BANK_VERSION = 1
@@ -179,7 +179,7 @@ class SimulationBank:
         info = {"format": BANK_FORMAT, "version": BANK_VERSION, "n": len(self),
                 "n_points": self.n_points, "has_group": self.group is not None,
                 "has_duration": self.duration is not None,
-                "created": _now(), "meta": self.meta}
+                "created": utc_now(), "meta": self.meta}
         write_json_atomic(_meta_path(path), info)
         arrays = {"omega": self.omega, "X": self.X}
         if self.group is not None:

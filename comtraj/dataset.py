@@ -35,7 +35,6 @@ still be read) but is excluded from :meth:`TemplateDataset.trial_trajectories`,
 
 from __future__ import annotations
 
-import datetime as _dt
 import os
 import platform
 import shutil
@@ -52,6 +51,7 @@ from comtraj.files import (  # noqa: F401  (atomic_file: also imported from here
     DatasetError,
     atomic_file,
     read_format_json,
+    utc_now,
     write_json_atomic,
 )
 from comtraj.preprocess import DEFAULT_N_POINTS, resample_x_of_y, select_top_k
@@ -92,10 +92,6 @@ def unit_exists(root: str | Path, omega: float, trial: int) -> bool:
     """Whether the (omega, trial) unit has been completely written."""
     d = unit_dir(root, omega, trial)
     return (d / "unit.json").is_file() and (d / "processed.npz").is_file()
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def library_versions(extra: dict[str, str] | None = None) -> dict[str, str]:
@@ -152,7 +148,7 @@ def write_manifest(
         "version": FORMAT_VERSION,
         "config": config,
         "library_versions": library_versions(library_versions_extra),
-        "created": _now(),
+        "created": utc_now(),
     }
     path = root / MANIFEST
     write_json_atomic(path, manifest)
@@ -266,7 +262,7 @@ def write_unit(
             "top_k": int(top_k),
             "n_top": int(processed["topk_index"].size),
             "n_points": int(n_points),
-            "created": _now(),
+            "created": utc_now(),
             "metadata": metadata or {},
         }
         write_json_atomic(tmp / "unit.json", info)

@@ -1,11 +1,13 @@
-"""File helpers shared by every package: atomic writes, JSON with numpy values, CSV rows, and
-versioned JSON headers. One implementation of each, so that no reader ever sees a partial file.
+"""File helpers shared by every package: atomic writes, JSON with numpy values, CSV rows,
+versioned JSON headers and the files' ``created`` time stamp. One implementation of each, so that
+no reader ever sees a partial file.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import datetime as _dt
 import json
 import os
 import tempfile
@@ -18,6 +20,12 @@ import numpy as np
 
 class DatasetError(ValueError):
     """A missing or malformed file, with a one-line message naming the file and the problem."""
+
+
+def utc_now() -> str:
+    """The current UTC time to the second, ISO 8601 (``2024-01-31T12:00:00+00:00``): the
+    ``created`` field of the files this code writes."""
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _umask() -> int:
@@ -67,14 +75,16 @@ def json_default_or_str(obj: Any) -> Any:
 
 
 def write_json_atomic(path: Path, obj: Any, *, sort_keys: bool = True,
-                      str_fallback: bool = False) -> Path:
-    """``obj`` as indented JSON (keys sorted unless ``sort_keys=False``), written atomically.
-    numpy values and paths are converted (:func:`json_default`); with ``str_fallback`` any
-    other value is written as its ``str`` instead of raising ``TypeError``."""
+                      str_fallback: bool = False, final_newline: bool = True) -> Path:
+    """``obj`` as indented JSON (keys sorted unless ``sort_keys=False``), written atomically,
+    ending in a newline unless ``final_newline=False``. numpy values and paths are converted
+    (:func:`json_default`); with ``str_fallback`` any other value is written as its ``str``
+    instead of raising ``TypeError``."""
     default = json_default_or_str if str_fallback else json_default
     with atomic_file(path, "w", encoding="utf-8") as fh:
         json.dump(obj, fh, indent=2, sort_keys=sort_keys, default=default)
-        fh.write("\n")
+        if final_newline:
+            fh.write("\n")
     return Path(path)
 
 

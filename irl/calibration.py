@@ -11,8 +11,9 @@ On held-out simulations ``(omega_i, X_i)`` whose omegas were drawn from the trai
   interval of level ``a`` equals ``a`` at every level (:func:`coverage_curve`).
 
 :func:`check_coverage` says whether each level's coverage is within ``tol`` (default 5
-percentage points) of nominal; :func:`plot_calibration` draws the rank histogram and the
-coverage curve (with the diagonal and the +/- tol band) per method.
+percentage points) of nominal; :func:`irl.plots.calibration` (also :func:`plot_calibration`)
+draws the rank histogram and the coverage curve (with the diagonal and the +/- tol band) per
+method.
 """
 
 from __future__ import annotations
@@ -122,33 +123,8 @@ def check_coverage(result: CalibrationResult, levels: Sequence[float] = CHECK_LE
 
 def plot_calibration(results: Sequence[CalibrationResult], path: Path, *,
                      synthetic: bool = False) -> Path:
-    """Per method: SBC rank histogram (with the uniform expectation) and coverage curve."""
-    from irl.plots import _save, plt
+    """:func:`irl.plots.calibration` (imported on the call, so that importing this module does
+    not load matplotlib)."""
+    from irl.plots import calibration
 
-    n = len(results)
-    fig, axes = plt.subplots(2, max(n, 1), figsize=(3.6 * max(n, 1), 6.4), squeeze=False)
-    for j, r in enumerate(results):
-        ax = axes[0, j]
-        bins = np.arange(r.n_rank_bins + 1) * (r.n_samples + 1) / r.n_rank_bins - 0.5
-        ax.hist(r.ranks, bins=bins, color="tab:blue", alpha=0.8)
-        exp = r.n / r.n_rank_bins
-        sd = np.sqrt(exp * (1 - 1 / r.n_rank_bins))
-        ax.axhspan(exp - 2 * sd, exp + 2 * sd, color="grey", alpha=0.25)
-        ax.axhline(exp, color="k", lw=1)
-        ax.set_xlabel(f"rank of true ω among {r.n_samples} draws")
-        ax.set_ylabel("count")
-        ax.set_title(f"{r.method}\nSBC ranks (χ² p={r.rank_chi2_p:.2g}, KS p={r.pit_ks_p:.2g})",
-                     fontsize=9)
-        ax = axes[1, j]
-        grid = np.r_[0.0, r.levels, 1.0]
-        ax.fill_between(grid, grid - r.tol, grid + r.tol, color="grey", alpha=0.25,
-                        label=f"±{100 * r.tol:.0f} points")
-        ax.plot([0, 1], [0, 1], "k--", lw=1, label="nominal")
-        ax.plot(r.levels, r.coverage, "o-", color="tab:orange", ms=3, label="empirical")
-        ax.set_xlabel("credible level")
-        ax.set_ylabel("coverage")
-        ax.legend(fontsize=7)
-        ax.set_title(f"{r.method}\ncoverage of central intervals (n={r.n})", fontsize=9)
-    fig.suptitle("Calibration on held-out simulations" + ("  [SYNTHETIC DATA]" if synthetic
-                                                           else ""), fontsize=10)
-    return _save(fig, Path(path))
+    return calibration(results, path, synthetic=synthetic)

@@ -1,10 +1,12 @@
 """Figures of the IRL evaluation (thesis Figures 12-19 and 21-26) and of the parameter-recovery
-study (:mod:`irl.recovery`). Matplotlib, Agg backend."""
+study (:mod:`irl.recovery`) and its calibration (:mod:`irl.calibration`). Matplotlib, Agg
+backend."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -14,6 +16,9 @@ import numpy as np  # noqa: E402
 
 from comtraj import area  # noqa: E402
 from comtraj.preprocess import height_grid  # noqa: E402
+
+if TYPE_CHECKING:
+    from irl.calibration import CalibrationResult
 
 BLUE, ORANGE = "tab:blue", "tab:orange"
 
@@ -261,3 +266,35 @@ def distinguishability(omegas, A, path: Path, *, synthetic=False) -> Path:
     fig.colorbar(im, ax=ax, label="1-NN accuracy telling the two apart")
     ax.set_title("Identifiability: pairwise distinguishability" + _syn(synthetic), fontsize=9)
     return _save(fig, path)
+
+
+def calibration(results: Sequence[CalibrationResult], path: Path, *,
+                synthetic: bool = False) -> Path:
+    """Per method (:class:`irl.calibration.CalibrationResult`): SBC rank histogram (with the
+    uniform expectation) and coverage curve."""
+    n = len(results)
+    fig, axes = plt.subplots(2, max(n, 1), figsize=(3.6 * max(n, 1), 6.4), squeeze=False)
+    for j, r in enumerate(results):
+        ax = axes[0, j]
+        bins = np.arange(r.n_rank_bins + 1) * (r.n_samples + 1) / r.n_rank_bins - 0.5
+        ax.hist(r.ranks, bins=bins, color="tab:blue", alpha=0.8)
+        exp = r.n / r.n_rank_bins
+        sd = np.sqrt(exp * (1 - 1 / r.n_rank_bins))
+        ax.axhspan(exp - 2 * sd, exp + 2 * sd, color="grey", alpha=0.25)
+        ax.axhline(exp, color="k", lw=1)
+        ax.set_xlabel(f"rank of true ω among {r.n_samples} draws")
+        ax.set_ylabel("count")
+        ax.set_title(f"{r.method}\nSBC ranks (χ² p={r.rank_chi2_p:.2g}, KS p={r.pit_ks_p:.2g})",
+                     fontsize=9)
+        ax = axes[1, j]
+        grid = np.r_[0.0, r.levels, 1.0]
+        ax.fill_between(grid, grid - r.tol, grid + r.tol, color="grey", alpha=0.25,
+                        label=f"±{100 * r.tol:.0f} points")
+        ax.plot([0, 1], [0, 1], "k--", lw=1, label="nominal")
+        ax.plot(r.levels, r.coverage, "o-", color="tab:orange", ms=3, label="empirical")
+        ax.set_xlabel("credible level")
+        ax.set_ylabel("coverage")
+        ax.legend(fontsize=7)
+        ax.set_title(f"{r.method}\ncoverage of central intervals (n={r.n})", fontsize=9)
+    fig.suptitle("Calibration on held-out simulations" + _syn(synthetic), fontsize=10)
+    return _save(fig, Path(path))

@@ -37,7 +37,7 @@ import numpy as np
 
 from comtraj import SimulationBank, pairwise_similarity
 from comtraj.files import write_json_atomic, write_rows
-from irl.calibration import CalibrationResult, calibrate, check_coverage, plot_calibration
+from irl.calibration import CalibrationResult, calibrate, check_coverage
 from irl.dann import DANN, DANNConfig
 from irl.data import holdout_mask
 from irl.posterior import NPE, KernelConfig, KernelPosterior, NPEConfig, nearest_node
@@ -339,6 +339,6 @@ def _figures(result: RecoveryResult, out: Path) -> dict[str, Path]:
             synthetic=syn),
     }
     if result.calibration:
-        figs["calibration"] = plot_calibration(list(result.calibration.values()),
-                                               out / "calibration.png", synthetic=syn)
+        figs["calibration"] = plots.calibration(list(result.calibration.values()),
+                                                out / "calibration.png", synthetic=syn)
     return figs

@@ -10,13 +10,13 @@ trainings, each on one core), with their ratio.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from comtraj import TemplateDataset, load_dataset, similarity
-from squatsim.analysis import spearman_trends, summarise, unit_metrics, write_rows
+from comtraj.files import write_json_atomic, write_rows
+from squatsim.analysis import spearman_trends, summarise, unit_metrics
 
 
 def training_wall_time(ds: TemplateDataset) -> tuple[float, int]:
@@ -86,7 +86,7 @@ def compare_solvers(per_omega: str | Path, conditioned: str | Path, out: str | P
     walls = [result["solvers"][k]["training_wall_time_s"] for k in sets]
     result["wall_time_ratio"] = walls[0] / walls[1] if walls[1] > 0 else float("nan")
     write_rows(out / "comparison.csv", rows)
-    (out / "comparison.json").write_text(json.dumps(result, indent=2))
+    write_json_atomic(out / "comparison.json", result, sort_keys=False, final_newline=False)
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     for k, marker in (("per-omega", "o"), ("conditioned", "s")):

@@ -86,16 +86,13 @@ def has_training(pdir: Path) -> bool:
 def save_training(pdir: Path, model, curve: list[dict], wall: float, seed: int) -> dict:
     """Move a training's policy (saved as ``policy.tmp.zip``) into place, then write its curve
     and, last and atomically, its record (steps, wall time, seed); returns the record."""
-    import json
-
-    from comtraj.files import atomic_file
+    from comtraj.files import write_json_atomic
     from squatsim.solver import write_learning_curve
 
     os.replace(pdir / "policy.tmp.zip", pdir / "policy.zip")
     write_learning_curve(pdir / "learning_curve.csv", curve)
     record = {"wall_time_s": wall, "steps": int(model.num_timesteps), "seed": seed}
-    with atomic_file(pdir / TRAINING_RECORD) as fh:
-        json.dump(record, fh, indent=2)
+    write_json_atomic(pdir / TRAINING_RECORD, record, sort_keys=False, final_newline=False)
     return record
 
 

@@ -181,3 +181,16 @@ def test_write_json_atomic_options(tmp_path):
     assert p.read_text() == json.dumps({"b": 0.5, "a": [0, 1], "c": str(object)}, indent=2) + "\n"
     assert list(json.loads(write_json_atomic(p, obj, str_fallback=True).read_text())) == [
         "a", "b", "c"]
+    # the training record and comparison.json keep json.dumps(obj, indent=2)'s bytes exactly
+    rec = {"wall_time_s": 12.5, "steps": 100, "seed": 3}
+    p = write_json_atomic(tmp_path / "r.json", rec, sort_keys=False, final_newline=False)
+    assert p.read_text() == json.dumps(rec, indent=2)
+
+
+def test_utc_now_is_an_iso_second():
+    import datetime as dt
+
+    from comtraj.files import utc_now
+
+    t = dt.datetime.fromisoformat(utc_now())
+    assert t.tzinfo == dt.timezone.utc and t.microsecond == 0

@@ -3,10 +3,14 @@
 Learning and calibration claims use real small fits on SYNTHETIC banks (irl.synthetic).
 """
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy import stats
 
+from irl import plots
 from irl._torch import single_thread
 from irl.calibration import calibrate, check_coverage, coverage_curve, plot_calibration
 from irl.data import group_folds
@@ -144,8 +148,10 @@ def test_calibration_detects_calibrated_and_overconfident(tmp_path):
     assert bad.coverage_at(0.9) < 0.5 and good.ranks.max() <= good.n_samples
     d = good.to_dict()
     assert d["check"] == {"0.5": True, "0.9": True} and len(d["ranks"]) == 800
-    png = plot_calibration([good, bad], tmp_path / "cal.png", synthetic=True)
+    png = plots.calibration([good, bad], tmp_path / "cal.png", synthetic=True)
     assert png.stat().st_size > 10_000
+    again = plot_calibration([good, bad], tmp_path / "again.png", synthetic=True)
+    assert again.read_bytes() == png.read_bytes()
 
 
 def test_kernel_posterior_weights_templates_by_the_bank_prior():
@@ -163,3 +169,10 @@ def test_kernel_posterior_weights_templates_by_the_bank_prior():
     assert abs(fitted.predict(test).mean() - omega.mean()) < 0.03
     assert abs(flat.predict(test).mean() - 0.5) < 0.03 < omega.mean() - 0.5
     assert fitted.prior_[-1] > 2 * fitted.prior_[0]
+
+
+def test_calibration_and_recovery_load_matplotlib_only_to_plot():
+    code = ("import sys, irl.calibration, irl.recovery; "
+            "print('matplotlib' in sys.modules, file=sys.stderr)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stderr.strip() == "False", p.stderr
