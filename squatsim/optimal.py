@@ -212,11 +212,11 @@ class AnchoredSolver:
         near = min(self.anchor_omegas, key=lambda w: abs(w - omega))
         path = None if self.cache is None else self.cache / f"anchor_{near:.6f}.npz"
         if near not in self.anchors and path is not None and path.exists():
-            self.anchors[near] = _load_solution(path)
+            self.anchors[near] = load_solution(path)
         if near not in self.anchors:
             self.anchors[near] = OptimalSolver(self.body, self.task, self.config).solve(near)
             if path is not None:
-                _save_solution(self.anchors[near], path)
+                save_solution(self.anchors[near], path)
             if self.log:
                 self.log(f"anchor omega {near}: {self.anchors[near].steps} steps, return "
                          f"{self.anchors[near].predicted_return:.3f}")
@@ -237,15 +237,17 @@ class AnchoredSolver:
         return best
 
 
-def _save_solution(sol: OptimalSolution, path: Path) -> None:
-    """Write ``sol`` to ``path`` (npz) atomically."""
+def save_solution(sol: OptimalSolution, path: Path) -> None:
+    """Write ``sol`` to ``path`` (npz) atomically, without the NLP's decision vector (a warm
+    start needs only the states and torques)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **{k: np.asarray(v) for k, v in vars(sol).items()})
+    np.savez(tmp, **{k: np.asarray(v) for k, v in vars(replace(sol, raw=np.zeros(0))).items()})
     tmp.replace(path)
 
 
-def _load_solution(path: Path) -> OptimalSolution:
+def load_solution(path: Path) -> OptimalSolution:
+    """The solution :func:`save_solution` wrote."""
     with np.load(path) as f:
         fields = {k: f[k] for k in f.files}
     return OptimalSolution(**{k: v if v.ndim else v.item() for k, v in fields.items()})

@@ -24,6 +24,7 @@ from comtraj import (
     TrajectoryError,
     area,
     observe,
+    omega_folder,
     resample_x_of_y,
     rise_duration,
     unit_exists,
@@ -37,7 +38,9 @@ from squatsim.optimal import (
     AnchoredSolver,
     OptimalConfig,
     OptimalSolver,
+    load_solution,
     replay,
+    save_solution,
     start_state,
 )
 from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
@@ -101,10 +104,14 @@ def write_optimal_templates(
         # up the omegas, then down for the next trial: each solve's chain seed is the omega
         # next to it, not the other end of the grid
         for omega in (omegas if trial % 2 else omegas[::-1]):
+            solution = out / "solutions" / f"{omega_folder(omega)}_trial_{trial:03d}.npz"
             if unit_exists(out, omega, trial):
+                if solution.exists():  # the next unit starts from it, as in a run not stopped
+                    solver.chain.last = load_solution(solution)
                 continue
             t0 = time.perf_counter()
             sol = solver.solve(float(omega), start=x0)
+            save_solution(sol, solution)
             rep = replay(sol, body, TaskConfig(omega=float(omega), **task), start=x0,
                          config=config)
             episode = Episode(time=rep.time, com_x=rep.com[:, 0], com_y=rep.com[:, 1],

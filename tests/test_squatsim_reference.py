@@ -1,6 +1,8 @@
 """Template datasets from the reference solver load through comtraj, resume, and say how their
 spread was made."""
 
+import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -37,6 +39,15 @@ def test_optimal_templates_load_and_resume(tmp_path):
     lines.clear()
     write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
     assert lines == []  # every unit was on disk: nothing solved again
+    # a lost unit is solved again from the chain a run not stopped would have had: the same
+    lost = out / "units" / "omega_0.90" / "trial_002"  # trial 2 goes down: 0.9 after 1.0
+    before = json.loads((lost / "unit.json").read_text())["metadata"]
+    shutil.rmtree(lost)
+    write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
+    after = json.loads((lost / "unit.json").read_text())["metadata"]
+    assert [line.split(":")[0] for line in lines] == ["omega 0.90 trial 2"]
+    assert after["start_won"] == before["start_won"]
+    assert after["predicted_return"] == pytest.approx(before["predicted_return"], abs=1e-6)
 
 
 @pytest.mark.parametrize("args, message", [
@@ -66,8 +77,6 @@ def test_optimal_bank_resumes_and_records_path_and_rise_duration(tmp_path):
     assert len(rises) == 2 and all("success" in line for line in rises)
     assert [line.split(":")[0] for line in lines if line.startswith("anchor")] == [
         "anchor omega 0.8"]
-    import json
-
     assert json.loads((out / "config.json").read_text())["starts"].endswith("[0.8]")
     with pytest.raises(ValueError, match="at least one anchor"):
         solve_bank(tmp_path / "none", 2, anchors=())
