@@ -271,9 +271,10 @@ def training(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 OPTIMAL = """\
 Speed of the reference optimal-control solver on one core, against its targets.
 
-Prints the wall time of one optimal solution from a cold start (the step-count search
+Prints the wall and CPU time of one optimal solution from a cold start (the step-count search
 included), of the 11-omega grid solved in sequence (each warm-started from the last), and the
-ratio to the targets (10 s and 2 min). Every solution is replayed in the simulator, so the
+ratio of the CPU time (the one-core figure, also on a shared machine) to the targets (10 s and
+2 min). Every solution is replayed in the simulator, so the
 printout also says whether each one stands up and how far its replayed return is from the
 solver's.
 
@@ -292,14 +293,15 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
     task, config = TaskConfig(**WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
-    t0 = time.perf_counter()
+    # CPU seconds beside wall seconds: on a shared machine the CPU time is the one-core figure
+    t0, c0 = time.perf_counter(), time.process_time()
     sol = OptimalSolver(task=task, config=config).solve(args.omega)
-    single = time.perf_counter() - t0
-    print(f"one solution (omega {args.omega}, cold start): {single:6.1f} s   target 10 s   "
-          f"ratio {single / 10:.2f}x  ({sol.steps} steps, {sol.status})")
+    single, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"one solution (omega {args.omega}, cold start): {single:6.1f} s wall, {cpu:6.1f} s "
+          f"CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, {sol.status})")
 
     solver = OptimalSolver(task=task, config=config)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     worst = 0.0
     for omega in GRID:
         s = solver.solve(omega)
@@ -307,9 +309,10 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         worst = max(worst, abs(rep.episode_return - s.predicted_return))
         print(f"  omega {omega:.1f}: {s.duration:.2f} s rise, return {s.predicted_return:.2f}, "
               f"replay {rep.termination_reason}")
-    grid = time.perf_counter() - t0
-    print(f"11-omega grid (warm starts, replays included): {grid:6.1f} s   target 120 s   "
-          f"ratio {grid / 120:.2f}x; largest |replay - solver| return {worst:.3f}")
+    grid, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"11-omega grid (warm starts, replays included): {grid:6.1f} s wall, {cpu:6.1f} s CPU"
+          f"   target 120 s   ratio {cpu / 120:.2f}x; largest |replay - solver| return "
+          f"{worst:.3f}")
     return 0
 
 
