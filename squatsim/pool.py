@@ -4,7 +4,7 @@ radius, that earns most of *its own* reward among those that stand up reliably.
 
 Stage 1 (:func:`run_training_unit`) trains and saves; stage 2 (:func:`run_selection_unit`)
 scores the candidates on seeded selection episodes, evaluates the winner on the unit's own
-evaluation episodes and writes the unit. Both are jobs of :mod:`squatsim.templates`' runner.
+evaluation episodes and writes the unit. Both are jobs of a template run (:mod:`squatsim.jobs`).
 """
 
 from __future__ import annotations

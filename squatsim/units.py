@@ -1,6 +1,7 @@
 """Units of a template run: one training per (omega, trial), its seed, its policy folder,
 its training record, its evaluation episodes and the dataset unit they make. Shared by the
-template runner (:mod:`squatsim.templates`) and the policy pool (:mod:`squatsim.pool`)."""
+template run (:mod:`squatsim.templates`), its jobs (:mod:`squatsim.jobs`) and the policy pool
+(:mod:`squatsim.pool`)."""
 
 from __future__ import annotations
 
