@@ -5,7 +5,8 @@ format) before it counts as done; a re-run skips finished units, so an interrupt
 run loses nothing finished. Units run in parallel on local cores (spawned processes) or as Ray
 tasks on a cluster. This module plans the run, writes or checks its manifest and follows its
 jobs; the presets and option checks are :mod:`squatsim.presets`, the jobs :mod:`squatsim.jobs`,
-the parallel runners :mod:`squatsim.runners`.
+the parallel runners :mod:`squatsim.runners`; :mod:`squatsim.algorithm4` is the same algorithm
+in one process, to read top to bottom.
 
 Policy pool (per-omega solver, :mod:`squatsim.pool`): after every unit has trained, each
 (omega, trial) unit takes, from the policies of the same trial trained at omegas within
