@@ -78,7 +78,8 @@ def write_optimal_templates(
 
     Each unit is the better of two solves (:class:`~squatsim.optimal.AnchoredSolver`): warm
     from the unit before it (odd trials up the omegas, even trials down), and from the nearest
-    cold anchor of ``anchors``."""
+    cold anchor of ``anchors``. The solutions and anchors are kept (``out/solutions``,
+    ``out/anchors``), so that a resumed run goes on exactly as one not stopped would."""
     task = dict(WELL_POSED_TASK if task is None else task)
     config = config or OptimalConfig(**WELL_POSED_PHYSICS)
     if trials < 1:
@@ -99,7 +100,8 @@ def write_optimal_templates(
         "starts": _starts_record(anchors),
         "solver": {"kind": "optimal", "env_kwargs": env_kwargs},
     })
-    solver = AnchoredSolver(body, TaskConfig(**task), config, anchors, log=log)
+    solver = AnchoredSolver(body, TaskConfig(**task), config, anchors, log=log,
+                            cache=out / "anchors")
     for trial, x0 in enumerate(starts, start=1):
         # up the omegas, then down for the next trial: each solve's chain seed is the omega
         # next to it, not the other end of the grid

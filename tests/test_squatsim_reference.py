@@ -45,7 +45,7 @@ def test_optimal_templates_load_and_resume(tmp_path):
     shutil.rmtree(lost)
     write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
     after = json.loads((lost / "unit.json").read_text())["metadata"]
-    assert [line.split(":")[0] for line in lines] == ["omega 0.90 trial 2"]
+    assert [line.split(":")[0] for line in lines] == ["omega 0.90 trial 2"]  # anchors on disk
     assert after["start_won"] == before["start_won"]
     assert after["predicted_return"] == pytest.approx(before["predicted_return"], abs=1e-6)
 
