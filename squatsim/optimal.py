@@ -26,6 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from comtraj.files import atomic_file
 from squatsim.batch import DEFAULT_START_HIP, DEFAULT_START_KNEE, SquatBatch, StartConfig
 from squatsim.body import REFERENCE_BODY, BodyModel
 from squatsim.dynamics import (
@@ -206,6 +207,7 @@ class AnchoredSolver:
         self.chain = OptimalSolver(body, task, config)
         self.anchors: dict[float, OptimalSolution] = {}
         self.last_won = ""  # "chain" or "anchor <omega>", for the records
+        self.last_tries: dict[str, float] = {}  # the return each start reached
 
     def anchor(self, omega: float) -> OptimalSolution:
         """The cold solution at the anchor nearest to ``omega``."""
@@ -230,8 +232,10 @@ class AnchoredSolver:
             tries["chain"] = self.chain.solve(omega, start=start)
         tries[f"anchor {seed.omega}"] = OptimalSolver(self.body, self.task, self.config).solve(
             omega, start=start, warm_start=seed)
-        self.last_won, best = max(tries.items(), key=lambda kv: (kv[1].converged,
-                                                                 kv[1].predicted_return))
+        self.last_won, best = next(iter(tries.items()))  # the chain wins a tie
+        for name, sol in tries.items():
+            if sol.beats(best):
+                self.last_won, best = name, sol
         self.last_tries = {k: v.predicted_return for k, v in tries.items()}
         self.chain.last = best if best.converged else self.chain.last
         return best
@@ -240,10 +244,8 @@ class AnchoredSolver:
 def save_solution(sol: OptimalSolution, path: Path) -> None:
     """Write ``sol`` to ``path`` (npz) atomically, without the NLP's decision vector (a warm
     start needs only the states and torques)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **{k: np.asarray(v) for k, v in vars(replace(sol, raw=np.zeros(0))).items()})
-    tmp.replace(path)
+    with atomic_file(path, "wb") as fh:
+        np.savez(fh, **{k: np.asarray(v) for k, v in vars(replace(sol, raw=np.zeros(0))).items()})
 
 
 def load_solution(path: Path) -> OptimalSolution:
