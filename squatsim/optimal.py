@@ -59,6 +59,9 @@ class OptimalConfig:
     #: a what-if bound on the COM's lean ahead of the MTP after every step (m; None: none),
     #: for measuring what the lean is worth (docs/results.md), not a rule of the task
     max_com_x: float | None = None
+    #: the step-count search re-seeds already tried step counts from each new best (O2);
+    #: False is the search that tries each step count once (the benchmark's baseline)
+    reseed: bool = True
     tol: float = 1e-6
     max_iter: int = 600
 
@@ -145,7 +148,7 @@ class OptimalSolver:
         generation = 0  # counts the bests so far
 
         def attempt(k: int, seed: OptimalSolution | None) -> OptimalSolution:
-            tried.add((k, generation))
+            tried.add((k, generation if self.config.reseed else 0))
             return self._solve_steps(k, float(omega), x0, seed)
 
         best = attempt(steps, guess)
@@ -159,7 +162,8 @@ class OptimalSolver:
             while improved:
                 improved = False
                 for k in (best.steps + stride, best.steps - stride):
-                    if 10 <= k <= max_steps and (k, generation) not in tried:
+                    if 10 <= k <= max_steps and (
+                            k, generation if self.config.reseed else 0) not in tried:
                         cand = attempt(k, best)
                         if _better(cand, best):
                             best, improved, generation = cand, True, generation + 1

@@ -7,6 +7,7 @@ import argparse
 import os
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from squatsim_cli import options
@@ -299,6 +300,13 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     single, cpu = time.perf_counter() - t0, time.process_time() - c0
     print(f"one solution (omega {args.omega}, cold start): {single:6.1f} s wall, {cpu:6.1f} s "
           f"CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, {sol.status})")
+    plain = replace(config, reseed=False)  # the baseline: each step count tried once
+    c0 = time.process_time()
+    base = OptimalSolver(task=task, config=plain).solve(args.omega)
+    base_cpu = time.process_time() - c0
+    print(f"  baseline, the search without re-seeding: {base_cpu:6.1f} s CPU   re-seeding costs "
+          f"{cpu / base_cpu:.2f}x  ({base.steps} steps, return {base.predicted_return:.4f} "
+          f"against {sol.predicted_return:.4f})")
 
     solver = OptimalSolver(task=task, config=config)
     t0, c0 = time.perf_counter(), time.process_time()

@@ -149,3 +149,28 @@ def test_the_anchored_solver_keeps_the_better_start_and_solves_each_anchor_once(
     assert [c for c in calls if c[1] is None] == [(0.3, None), (0.7, None)]  # each anchor once
     with pytest.raises(ValueError, match="anchor"):
         AnchoredSolver(task=TASK, config=CONFIG, anchors=())
+
+
+def test_without_reseeding_the_search_tries_each_step_count_once(monkeypatch):
+    """``reseed=False`` is the search before O2's re-seeding (the benchmark's baseline): on the
+    landscape above it stops at 100 steps."""
+    from squatsim.optimal import OptimalSolution
+
+    def fake(k, ret):
+        return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)), predicted_return=ret, converged=True,
+                               status="fake", iterations=0, solve_seconds=0.0, raw=np.zeros(1))
+
+    foreign = fake(99, 0.0)
+    tried = []
+
+    def solve_steps(self, k, omega, x0, seed):
+        tried.append(k)
+        if seed is foreign:
+            return fake(k, 989.85 - 0.01 * abs(k - 101))
+        return fake(k, 989.89 - 0.001 * (k - 97) ** 2)
+
+    monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+    plain = OptimalConfig(**WELL_POSED_PHYSICS, reseed=False)
+    sol = OptimalSolver(task=TASK, config=plain).solve(0.5, warm_start=foreign)
+    assert sol.steps == 100 and len(tried) == len(set(tried))
