@@ -31,6 +31,7 @@ from comtraj import (
     write_manifest,
     write_unit,
 )
+from comtraj.files import atomic_file, write_json_atomic
 from squatsim.body import REFERENCE_BODY, BodyModel
 from squatsim.optimal import (
     ANCHOR_OMEGAS,
@@ -248,12 +249,67 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
                   "start_won": solver.last_won, "returns_tried": solver.last_tries,
                   "termination_reason": rep.termination_reason, "time": rep.time.tolist(),
                   "com": rep.com.tolist(), "solve_seconds": round(time.perf_counter() - t0, 2)}
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(record))
-        tmp.replace(path)
+        with atomic_file(path, "w") as fh:
+            json.dump(record, fh)
         log(f"rise {i}: omega {omegas[i]:.3f}, {rep.termination_reason}, {sol.duration:.2f} s, "
             f"return {rep.episode_return:.2f} (solver {sol.predicted_return:.2f}), "
             f"{record['solve_seconds']} s")
+    return out
+
+
+#: what must agree between banks for their rise ``i`` to be the same draw (omega and start)
+_DRAW_FIELDS = ("seed", "omega", "start_noise_rad", "body", "task")
+
+
+def merge_banks(sources: list[str | Path], out: str | Path) -> Path:
+    """The best solution of each draw over banks of the same draws (``solve_bank`` with the
+    same seed, start noise, body and task, solved by different searches): a multi-start solve
+    put together from finished banks. Per draw index the kept rise is the one that stood up in
+    the simulator, then converged, then has the highest solver return; the record notes which
+    bank it came from. Writes ``out/solutions`` and ``out/config.json`` (the sources and their
+    solver settings); :func:`bank_from_solutions` reads it like any bank."""
+    roots = [Path(s) for s in sources]
+    if len(roots) < 2:
+        raise ValueError("merge_banks: give at least two banks")
+    configs = []
+    for root in roots:
+        try:
+            configs.append(json.loads((root / "config.json").read_text()))
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{root / 'config.json'}: not a bank's config ({err})") from None
+    for root, config in zip(roots[1:], configs[1:]):
+        for key in _DRAW_FIELDS:
+            if config.get(key) != configs[0].get(key):
+                raise ValueError(f"{root / 'config.json'}: field {key!r} is {config.get(key)!r},"
+                                 f" not {configs[0].get(key)!r} as in {roots[0]}: not the same "
+                                 f"draws")
+    best: dict[int, tuple[tuple, dict]] = {}
+    for root in roots:
+        for f in sorted((root / "solutions").glob("*.json")):
+            try:
+                rec = json.loads(f.read_text())
+                key = (bool(rec["success"]), bool(rec["converged"]),
+                       float(rec["predicted_return"]))
+                index = int(rec["index"])
+            except (OSError, ValueError, KeyError, TypeError) as err:
+                raise ValueError(f"{f}: not a bank rise record ({err!r})") from None
+            if index not in best or key > best[index][0]:  # the first bank wins a tie
+                best[index] = (key, {**rec, "merged_from": str(root)})
+    if not best:
+        raise ValueError(f"merge_banks: no solutions/*.json in {[str(r) for r in roots]}")
+    out = Path(out)
+    (out / "solutions").mkdir(parents=True, exist_ok=True)
+    for index, (_, rec) in sorted(best.items()):
+        with atomic_file(out / "solutions" / f"{index:05d}.json", "w") as fh:
+            json.dump(rec, fh)
+    write_json_atomic(out / "config.json", {
+        **{k: configs[0].get(k) for k in _DRAW_FIELDS}, "n": max(best) + 1,
+        "starts": "the best of each draw over the merged banks (stood up, converged, then the "
+                  "highest solver return)",
+        "merged": [{"bank": str(r), "n": c.get("n"), "optimal": c.get("optimal"),
+                    "starts": c.get("starts"),
+                    "kept": sum(rec["merged_from"] == str(r) for _, rec in best.values())}
+                   for r, c in zip(roots, configs)]}, sort_keys=False)
     return out
 
 

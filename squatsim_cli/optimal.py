@@ -35,6 +35,25 @@ def _omegas(text: str) -> tuple[float, ...]:
     return values
 
 
+def _add_safe_com_x(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--safe-com-x", type=float, default=None, metavar="FEET",
+                        help="the well-posed task's safety target, in foot lengths ahead of the "
+                             "MTP (default 1, squatsim.task.SAFE_COM_X_FEET)")
+
+
+def _well_posed_task(feet: float | None, body=None) -> dict:
+    """The well-posed task's reward options, with the safety target at ``feet`` foot lengths of
+    ``body`` (default: the reference body) when given, in metres as TaskConfig takes it."""
+    from squatsim.body import REFERENCE_BODY
+    from squatsim.task import WELL_POSED_TASK
+
+    if feet is None:
+        return dict(WELL_POSED_TASK)
+    if not 0.0 <= feet <= 4.0:
+        raise ValueError(f"--safe-com-x: must be in [0, 4] foot lengths, got {feet}")
+    return {**WELL_POSED_TASK, "safe_com_x": round(feet * (body or REFERENCE_BODY).foot_length, 6)}
+
+
 def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """``squatsim optimal templates`` (``scripts/optimal_templates.py``)."""
     parser = options.parser(prog, TEMPLATES)
@@ -115,6 +134,7 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
     parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
     parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
+    _add_safe_com_x(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
     if args.n < 1:
@@ -124,7 +144,8 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 
     try:
         solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise,
-                   shard=args.shard[0], shards=args.shard[1])
+                   task=_well_posed_task(args.safe_com_x), shard=args.shard[0],
+                   shards=args.shard[1])
         done = len(list((args.out / "solutions").glob("*.json")))
         if done < args.n:
             print(f"{done} of {args.n} rises solved; bank.npz is written when all are")
@@ -134,6 +155,45 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result.save(args.out / "bank.npz")
+    print(f"wrote {args.out / 'bank.npz'}: {len(result)} rises ({result.meta['counts']})")
+    return 0
+
+
+MERGE = """\
+The best solution of each draw over banks of the same draws (a multi-start bank).
+
+Banks made by squatsim optimal bank with the same --seed, --start-noise and task hold the same
+draws (omega and start) under the same index, whatever search solved them. This keeps, for each
+draw, the rise that stood up, converged and reached the highest solver return, notes which bank
+it came from, and writes OUT/solutions, OUT/config.json and OUT/bank.npz (observed at --rate Hz
+with --noise m, from --seed).
+
+Example: squatsim optimal merge --banks runs/bank-a/train runs/bank-b/train --seed 1 \\
+             --out runs/bank-best/train
+"""
+
+
+def merge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim optimal merge`` (``scripts/optimal_merge.py``)."""
+    parser = options.parser(prog, MERGE)
+    parser.add_argument("--banks", type=Path, nargs="+", required=True,
+                        help="bank folders (each with config.json and solutions/)")
+    options.add_seed(parser, what="the observation noise (use the banks' own seed)")
+    parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
+    parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
+    options.add_out(parser, required=True)
+    args = parser.parse_args(argv)
+    from squatsim.reference import bank_from_solutions, merge_banks
+
+    try:
+        merge_banks(args.banks, args.out)
+        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    result.save(args.out / "bank.npz")
+    kept = json.loads((args.out / "config.json").read_text())["merged"]
+    print(", ".join(f"{m['bank']}: {m['kept']} kept" for m in kept))
     print(f"wrote {args.out / 'bank.npz'}: {len(result)} rises ({result.meta['counts']})")
     return 0
 
@@ -160,8 +220,15 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--lean-caps", default=None,
                         help="comma list of caps on the COM's lean ahead of the MTP (m): run "
                              "the lean study only (well-posed task)")
+    _add_safe_com_x(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
+    if args.safe_com_x is not None and (args.task == "thesis" or args.lean_caps is not None):
+        parser.error("--safe-com-x: only for the grid study of the well-posed task")
+    try:
+        task = _well_posed_task(args.safe_com_x)
+    except ValueError as err:
+        parser.error(str(err))
     from comtraj.dataset import atomic_file
     from squatsim.optimal import OptimalConfig
     from squatsim.reference import lean_study, tradeoff_study
@@ -183,7 +250,7 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 
         result = tradeoff_study(task=THESIS_TASK, config=OptimalConfig(**THESIS_PHYSICS))
     else:
-        result = tradeoff_study()
+        result = tradeoff_study(task=task)
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out / "study.json") as fh:
         json.dump(result, fh, indent=1)

@@ -100,3 +100,67 @@ def test_optimal_bank_resumes_and_records_path_and_rise_duration(tmp_path):
     assert np.all((bank.duration > 1.0) & (bank.duration < 2.1))
     bank.save(tmp_path / "b.npz")
     assert load_bank(tmp_path / "b.npz").meta["observation"]["rate_hz"] == 100.0
+
+
+def _fake_bank(root: Path, returns: dict[int, float], *, task: dict | None = None) -> Path:
+    """A bank folder as solve_bank writes it, with a synthetic rise per draw (no solving)."""
+    (root / "solutions").mkdir(parents=True)
+    config = {"n": max(returns) + 1, "seed": 3, "omega": "uniform on [0, 1]",
+              "start_noise_rad": 0.03, "body": {"height": 1.75, "mass": 75.0, "sex": "male"},
+              "task": task or {"reward": "cost"}, "optimal": {"reseed": True}, "starts": "x"}
+    (root / "config.json").write_text(json.dumps(config))
+    t = np.linspace(0.0, 2.0, 201)
+    s = (1 - np.cos(np.pi * t / 2.0)) / 2  # 0 -> 1, smooth
+    for i, ret in returns.items():
+        com = np.column_stack([0.3 * np.sin(np.pi * s) * (1 + 0.1 * i), 0.5 + 0.45 * s])
+        rec = {"index": i, "omega": 0.1 * (i + 1), "success": True, "converged": True,
+               "predicted_return": ret, "episode_return": ret, "time": t.tolist(),
+               "com": com.tolist(), "start": [0.0] * 6}
+        (root / "solutions" / f"{i:05d}.json").write_text(json.dumps(rec))
+    return root
+
+
+def test_merge_banks_keeps_the_best_solution_of_each_draw(tmp_path):
+    from squatsim.reference import bank_from_solutions, merge_banks
+
+    a = _fake_bank(tmp_path / "a", {0: 990.0, 1: 991.0, 2: 992.0})
+    b = _fake_bank(tmp_path / "b", {0: 990.5, 1: 991.0})  # better on draw 0, a tie on draw 1
+    out = merge_banks([a, b], tmp_path / "best")
+    kept = {int(f.stem): json.loads(f.read_text()) for f in (out / "solutions").glob("*.json")}
+    assert {i: r["predicted_return"] for i, r in kept.items()} == {0: 990.5, 1: 991.0, 2: 992.0}
+    assert [kept[i]["merged_from"] for i in range(3)] == [str(b), str(a), str(a)]  # tie: first
+    config = json.loads((out / "config.json").read_text())
+    assert [m["kept"] for m in config["merged"]] == [2, 1] and config["seed"] == 3
+    bank = bank_from_solutions(out, seed=3)
+    assert len(bank) == 3 and sorted(bank.group.tolist()) == [0, 1, 2]
+
+
+def test_merge_banks_refuses_banks_of_other_draws(tmp_path):
+    a = _fake_bank(tmp_path / "a", {0: 990.0})
+    b = _fake_bank(tmp_path / "b", {0: 991.0}, task={"reward": "thesis"})
+    proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "merge", "--banks",
+                           str(a), str(b), "--out", str(tmp_path / "best")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"error: {b / 'config.json'}: field 'task' is "
+                                   f"{{'reward': 'thesis'}}, not {{'reward': 'cost'}} as in {a}: "
+                                   f"not the same draws")
+    assert not (tmp_path / "best").exists()
+
+
+def test_safe_com_x_option_is_in_foot_lengths_and_checked(tmp_path):
+    from squatsim.task import WELL_POSED_TASK
+    from squatsim_cli.optimal import _well_posed_task
+
+    assert _well_posed_task(None) == WELL_POSED_TASK
+    assert _well_posed_task(2.0)["safe_com_x"] == pytest.approx(2 * REFERENCE_BODY.foot_length)
+    proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "bank", "--n", "1",
+                           "--safe-com-x", "9", "--out", str(tmp_path / "b")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "error: --safe-com-x: must be in [0, 4] foot lengths, got 9.0"
+    assert not (tmp_path / "b").exists()
+    proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "study", "--task",
+                           "thesis", "--safe-com-x", "2", "--out", str(tmp_path / "s")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "only for the grid study of the well-posed task" in proc.stderr
