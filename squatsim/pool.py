@@ -28,7 +28,8 @@ from squatsim.units import (
 )
 
 POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
-# selection episodes start from seeds no unit's evaluation uses (those are 10_000 + unit seed)
+# selection episodes start from seeds no unit's evaluation uses (those are
+# squatsim.solver.EVALUATION_SEED_OFFSET + unit seed)
 SELECTION_SEED_OFFSET = 5_000_000
 
 

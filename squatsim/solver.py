@@ -127,14 +127,26 @@ def train_policy(
     ``progress(steps_done, total_steps)`` is called after every rollout.
     """
     model, curve, wall = train_only(omega, seed, config, save_path, progress)
-    episodes = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
-                               env_kwargs=config.env_kwargs,
-                               deterministic=config.eval_deterministic)
-    other = evaluate_policy(model, omega, config.eval_episodes, seed=10_000 + seed,
-                            env_kwargs=config.env_kwargs,
-                            deterministic=not config.eval_deterministic)
+    episodes, other_rate = evaluate_trained(model, omega, seed, config, config.env_kwargs)
     return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps),
-                                 float(np.mean([e.success for e in other])))
+                                 other_rate)
+
+
+#: a policy trained with seed ``s`` is evaluated from seeds ``EVALUATION_SEED_OFFSET + s``, ...
+EVALUATION_SEED_OFFSET = 10_000
+
+
+def evaluate_trained(model, omega: float, seed: int, config: SolverConfig,
+                     env_kwargs: dict | None = None) -> tuple[list, float]:
+    """The evaluation episodes of a policy trained with ``seed`` (seeds from
+    ``EVALUATION_SEED_OFFSET + seed``) in the configured action mode, and the success rate of
+    the other mode (deterministic or sampled)."""
+    kw = dict(seed=EVALUATION_SEED_OFFSET + seed, env_kwargs=env_kwargs)
+    episodes = evaluate_policy(model, omega, config.eval_episodes,
+                               deterministic=config.eval_deterministic, **kw)
+    other = evaluate_policy(model, omega, config.eval_episodes,
+                            deterministic=not config.eval_deterministic, **kw)
+    return episodes, float(np.mean([e.success for e in other]))
 
 
 def train_only(

@@ -98,17 +98,12 @@ def save_training(pdir: Path, model, curve: list[dict], wall: float, seed: int) 
 
 
 def evaluate_unit(model, omega: float, seed: int, solver: SolverConfig, env_kwargs: dict
-              ) -> tuple[list, float]:
-    """The unit's evaluation episodes (seeds from ``10_000 + seed``) in the configured action
-    mode, and the success rate of the other mode."""
-    from squatsim.solver import evaluate_policy
+                  ) -> tuple[list, float]:
+    """The unit's evaluation episodes (:func:`squatsim.solver.evaluate_trained`: seeds from
+    ``EVALUATION_SEED_OFFSET + seed``) and the success rate of the other action mode."""
+    from squatsim.solver import evaluate_trained
 
-    kw = dict(seed=10_000 + seed, env_kwargs=env_kwargs)
-    episodes = evaluate_policy(model, omega, solver.eval_episodes,
-                               deterministic=solver.eval_deterministic, **kw)
-    other = evaluate_policy(model, omega, solver.eval_episodes,
-                            deterministic=not solver.eval_deterministic, **kw)
-    return episodes, float(np.mean([e.success for e in other]))
+    return evaluate_trained(model, omega, seed, solver, env_kwargs)
 
 
 def progress_reporter(progress, unit: Unit):
