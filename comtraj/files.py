@@ -1,6 +1,6 @@
 """File helpers shared by every package: atomic writes, JSON with numpy values, CSV rows,
-versioned JSON headers and the files' ``created`` time stamp. One implementation of each, so that
-no reader ever sees a partial file.
+versioned JSON headers, the files' ``created`` time stamp and MP4 videos. One implementation of
+each, so that no reader ever sees a partial file.
 """
 
 from __future__ import annotations
@@ -138,3 +138,32 @@ def read_format_json(path: Path, format_name: str, version: int, what: str) -> d
         raise DatasetError(f"{path}: unsupported version {info.get('version')!r} (this code "
                            f"reads version {version})")
     return info
+
+
+def write_mp4(frames: Iterable[Any], path: str | Path, fps: int) -> int:
+    """Encode RGB frames (a list or a generator: frames are streamed) as an H.264 MP4 with
+    imageio-ffmpeg; frames whose sides are not multiples of 8 get a white margin at the right and
+    bottom (not a resize). Written under a temporary name beside ``path`` and renamed when done,
+    so a reader never sees a partial video. Returns the number of frames."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.mp4")  # ffmpeg picks the container by the suffix
+    n = 0
+    try:
+        with imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                                macro_block_size=8, ffmpeg_log_level="error") as writer:
+            for frame in frames:
+                h, w = frame.shape[:2]
+                pad = ((0, -h % 8), (0, -w % 8), (0, 0))
+                writer.append_data(np.pad(frame, pad, constant_values=255) if h % 8 or w % 8
+                                   else frame)
+                n += 1
+        os.replace(tmp, path)
+    except BaseException:
+        if tmp.exists():
+            tmp.unlink()
+        raise
+    return n
+

@@ -39,25 +39,3 @@ def episode_frames(
         obs, _, done, _, _ = env.step(action)
         frames.append(env.render())
     return frames
-
-
-def write_mp4(frames: list[np.ndarray], path: str | Path, fps: int = 30) -> int:
-    """Encode frames as an H.264 MP4 (written to a temporary name, then moved); frame count."""
-    import imageio
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.mp4")
-    with imageio.get_writer(
-        tmp,
-        format="FFMPEG",
-        mode="I",
-        fps=fps,
-        codec="libx264",
-        macro_block_size=1,
-        ffmpeg_log_level="error",
-    ) as writer:
-        for frame in frames:
-            writer.append_data(frame)
-    tmp.replace(path)
-    return len(frames)

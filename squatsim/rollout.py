@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import Episode
+from comtraj.files import write_mp4
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -119,23 +120,6 @@ def run_episode(
     return run.record()
 
 
-def write_mp4(frames: Iterable[np.ndarray], path: str | Path, fps: int) -> Path:
-    """Encode RGB frames (a list or a generator: frames are streamed) as H.264 MP4; frames whose
-    sides are not multiples of 8 get a white margin at the right and bottom (not a resize)."""
-    import imageio.v2 as imageio
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=8,
-                            ffmpeg_log_level="error") as writer:
-        for frame in frames:
-            h, w = frame.shape[:2]
-            pad = ((0, -h % 8), (0, -w % 8), (0, 0))
-            writer.append_data(np.pad(frame, pad, constant_values=255) if h % 8 or w % 8
-                               else frame)
-    return path
-
-
 @dataclass(frozen=True)
 class Rollout:
     """One panel of a rollout video: a policy, the env's arguments and a label for the overlay."""
@@ -212,7 +196,8 @@ def render_rollouts(
                 yield picture
 
         counter = _Counter(frames())
-        out = write_mp4(counter, path, fps)
+        write_mp4(counter, path, fps)
+        out = Path(path)
         still_path = None
         if still is not None:
             import imageio.v2 as imageio

@@ -129,11 +129,11 @@ def _bench_render(n_frames: int, size: int = 480, baseline_xml: str | None = Non
     import mujoco
     import numpy as np
 
+    from comtraj.files import write_mp4
     from squatsim.body import REFERENCE_BODY
     from squatsim.envs.squat_to_stand import SquatToStandEnv
     from squatsim.model import squat_pose
     from squatsim.render import RolloutRenderer, side_by_side
-    from squatsim.rollout import write_mp4
 
     q0 = squat_pose(REFERENCE_BODY, 2.0, 1.9)
     poses = [q0 * (1 - k / (n_frames - 1)) for k in range(n_frames)]

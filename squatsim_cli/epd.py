@@ -183,19 +183,16 @@ def render(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--max-frames", type=int, default=None, help="episode frame limit")
     parser.add_argument("--fps", type=int, default=30)
     args = parser.parse_args(argv)
-    from pong.video import episode_frames, write_mp4
+    from comtraj.files import unwritable_reason, write_mp4
+    from pong.video import episode_frames
 
     out = Path(args.out)
     if out.suffix.lower() != ".mp4":
         print(f"error: --out must end in .mp4, got {out}", file=sys.stderr)
         return 2
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        probe = out.parent / f".{out.name}.probe"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as err:
-        print(f"error: cannot write to {out.parent}: {err.strerror}", file=sys.stderr)
+    reason = unwritable_reason(out.parent)
+    if reason:
+        print(f"error: cannot write to {out.parent}: {reason}", file=sys.stderr)
         return 2
     try:
         frames = episode_frames(args.policy, seed=args.seed, max_frames=args.max_frames)
