@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from comtraj.files import atomic_file, write_json_atomic
+
 
 def single_thread() -> None:
     """``torch.set_num_threads(1)``: the machines are shared; training processes use one thread."""
@@ -34,10 +36,10 @@ def meta_path(path: Path) -> Path:
 def save_model(path: str | Path, net: torch.nn.Module, meta: dict) -> Path:
     """Write ``path`` (the state dict of ``net``) and ``path.json`` (``meta`` + torch version)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(net.state_dict(), path)
-    text = json.dumps({**meta, "torch": torch.__version__}, indent=2, default=str)
-    meta_path(path).write_text(text + "\n")
+    with atomic_file(path, "wb") as fh:
+        torch.save(net.state_dict(), fh)
+    write_json_atomic(meta_path(path), {**meta, "torch": torch.__version__}, sort_keys=False,
+                      str_fallback=True)
     return path
 
 
