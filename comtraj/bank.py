@@ -97,6 +97,23 @@ class SimulationBank:
         return int(self.X.shape[1])
 
     @property
+    def rise_window(self) -> tuple[float, float]:
+        """The (onset, end) fractions of the rise by which ``duration`` was timed
+        (:func:`comtraj.rise_duration`; meta field ``rise_window``), so that recorded trials are
+        timed by the same rule; 5 % and 95 % for banks that do not record it."""
+        from comtraj.timing import RISE_END, RISE_ONSET
+
+        window = self.meta.get("rise_window", (RISE_ONSET, RISE_END))
+        try:
+            low, high = (float(v) for v in window)
+        except (TypeError, ValueError):
+            low = high = float("nan")
+        if not 0.0 <= low < high <= 1.0:
+            raise DatasetError(f"SimulationBank: meta field 'rise_window': expected [onset, end] "
+                               f"with 0 <= onset < end <= 1, got {window!r}")
+        return low, high
+
+    @property
     def omegas(self) -> np.ndarray:
         """Sorted distinct omegas."""
         return np.unique(self.omega)
@@ -146,13 +163,17 @@ class SimulationBank:
 
     @classmethod
     def from_csv(cls, files: list[str | Path], truth: dict[str, float],
-                 n_points: int = 60) -> SimulationBank:
+                 n_points: int = 60,
+                 rise_window: tuple[float, float] | None = None) -> SimulationBank:
         """A bank of recorded trials whose omega is known (``truth``: subject -> omega, e.g. the
         demo subjects' ``truth.csv``): each trial's path and rise duration by the rules used
-        for simulations; ``group`` = the subject's index, so a subject's trials stay together."""
+        for simulations (``rise_window``: the simulation bank's :attr:`rise_window`; default
+        5-95 %); ``group`` = the subject's index, so a subject's trials stay together."""
         from comtraj.csvio import read_csv
         from comtraj.preprocess import resample_x_of_y
-        from comtraj.timing import rise_duration
+        from comtraj.timing import RISE_END, RISE_ONSET, rise_duration
+
+        low, high = rise_window or (RISE_ONSET, RISE_END)
 
         om, X, g, d, names = [], [], [], [], []
         for f in files:
@@ -163,13 +184,13 @@ class SimulationBank:
                     names.append(t.subject)
                 om.append(truth[t.subject])
                 X.append(resample_x_of_y(t, n_points))
-                d.append(rise_duration(t.time, t.com_x, t.com_y))
+                d.append(rise_duration(t.time, t.com_x, t.com_y, low, high))
                 g.append(names.index(t.subject))
         if not om:
             raise DatasetError(f"{list(map(str, files))}: no trials")
         meta = {"source": "recorded trials", "files": [str(f) for f in files],
                 "subjects": names, "group": "index of the subject in 'subjects'",
-                "synthetic": False}
+                "synthetic": False, "rise_window": [low, high]}
         return cls(np.array(om), np.array(X), np.array(g, dtype=np.int64), meta, np.array(d))
 
     def save(self, path: str | Path) -> Path:

@@ -228,7 +228,7 @@ def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) ->
                                    f"every subject)")
             files = sorted(p for p in a.test_subjects.glob("*.csv") if p.name != "truth.csv")
             test = SimulationBank.from_csv(files, read_truth(a.test_subjects / "truth.csv"),
-                                           train.n_points)
+                                           train.n_points, train.rise_window)
         else:
             train, test = load_bank(a.train_bank), load_bank(a.test_bank)
         if train.synthetic or test.synthetic:

@@ -110,8 +110,9 @@ def evaluate_subjects(
 ) -> HumanResult:
     """Estimate omega for every trial and subject in ``files``; see the module docstring.
 
-    With ``timing`` every method is also given each trial's rise duration (the 5-95 % rule of
-    :func:`comtraj.rise_duration`, the rule the banks use), as ``duration_weight * log(d)``
+    With ``timing`` every method is also given each trial's rise duration (by
+    :func:`comtraj.rise_duration` with the bank's :attr:`~comtraj.SimulationBank.rise_window`,
+    the rule its simulations were timed by), as ``duration_weight * log(d)``
     appended to the path, and every estimator is fitted on ``bank_path`` (which must record
     durations): IRL-TM on its simulations labelled by their nearest template omega, IRL-DANN
     trained on it (no CNMP augmentation: CNMPs make paths without time)."""
@@ -121,18 +122,20 @@ def evaluate_subjects(
     out = Path(out)
     res = HumanResult()
     ds, data, synthetic = _load_templates(templates_dir, log)
+    bank = _bank(ds, bank_path, log)
+    if timing and (bank_path is None or bank.duration is None):
+        raise FatalError(f"{bank_path or templates_dir}: field duration: --timing needs a "
+                         f"--bank that records rise durations (scripts/optimal_bank.py)")
+    # recorded trials are timed by the rule the bank's simulations were timed by
+    window = _bank_window(bank, bank_path) if timing else None
     trials = _read_trials(files, ds.n_points, units, forward_sign,
-                          duration_weight if timing else None, res, err)
+                          duration_weight if timing else None, res, err, window)
     if not trials:
         err("error: no usable trajectories; nothing to estimate")
         return res
 
     cfg = config or preset("fast")
-    bank = _bank(ds, bank_path, log)
     if timing:
-        if bank_path is None or bank.duration is None:
-            raise FatalError(f"{bank_path or templates_dir}: field duration: --timing needs a "
-                             f"--bank that records rise durations (scripts/optimal_bank.py)")
         bank = bank.with_duration_feature(duration_weight)
         predictors = _timed_predictors(bank, ds.omegas, methods, cfg, seed, log)
     else:
@@ -167,7 +170,8 @@ def _load_templates(templates_dir, log) -> tuple[TemplateDataset, SimulationBank
 
 
 def _read_trials(files, n_points: int, units: str, forward_sign: int,
-                 duration_weight: float | None, res: HumanResult, err) -> list[dict]:
+                 duration_weight: float | None, res: HumanResult, err,
+                 window: tuple[float, float] | None = None) -> list[dict]:
     """Every trial of every file, resampled (plus ``duration_weight * log(rise duration)``
     unless that is None); a bad file is reported, recorded in ``res.failed`` and skipped."""
     trials: list[dict] = []
@@ -176,7 +180,7 @@ def _read_trials(files, n_points: int, units: str, forward_sign: int,
             trajs = read_csv(f, units=units, forward_sign=forward_sign)
             rows = [(t, resample_x_of_y(t, n_points)) for t in trajs]
             if duration_weight is not None:
-                rows = [(t, np.r_[x, duration_weight * np.log(_rise_duration(f, t))])
+                rows = [(t, np.r_[x, duration_weight * np.log(_rise_duration(f, t, window))])
                         for t, x in rows]
         except TrajectoryError as exc:
             res.failed.append(str(exc))
@@ -387,9 +391,16 @@ def _bank(ds, bank_path, log) -> SimulationBank:
     return bank
 
 
-def _rise_duration(path: str | Path, traj) -> float:
+def _bank_window(bank: SimulationBank, bank_path) -> tuple[float, float]:
     try:
-        return rise_duration(traj.time, traj.com_x, traj.com_y)
+        return bank.rise_window
+    except DatasetError as exc:
+        raise FatalError(f"{bank_path}: {exc}") from exc
+
+
+def _rise_duration(path: str | Path, traj, window: tuple[float, float] | None) -> float:
+    try:
+        return rise_duration(traj.time, traj.com_x, traj.com_y, *(window or ()))
     except TrajectoryError as exc:
         raise TrajectoryError(f"{path}: trial {traj.trial}: {exc}") from None
 

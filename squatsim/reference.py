@@ -314,11 +314,18 @@ def merge_banks(sources: list[str | Path], out: str | Path) -> Path:
 
 
 def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 0.002,
-                        seed: int = 0, n_points: int = 60) -> SimulationBank:
+                        seed: int = 0, n_points: int = 60,
+                        rise_window: tuple[float, float] = (RISE_ONSET, RISE_END)
+                        ) -> SimulationBank:
     """The :class:`comtraj.SimulationBank` of the rises :func:`solve_bank` wrote: each
     successful rise observed at ``rate`` Hz with Gaussian noise of ``noise`` m
     (:func:`comtraj.observe`), then its x = f(y) path and its rise duration by the rule used for
-    recorded data (:func:`comtraj.rise_duration`). Rises that failed are dropped and counted."""
+    recorded data (:func:`comtraj.rise_duration` with ``rise_window``, the onset and end
+    fractions, recorded in the bank for timing recorded trials alike). Rises that failed are
+    dropped and counted."""
+    low, high = rise_window
+    if not 0.0 <= low < high <= 1.0:
+        raise ValueError(f"rise window: need 0 <= onset < end <= 1, got {low}, {high}")
     root = Path(out)
     files = sorted((root / "solutions").glob("*.json"))
     if not files:
@@ -334,7 +341,7 @@ def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 
         t, com = observe(np.array(rec["time"]), np.array(rec["com"]), rate, noise, rng)
         try:
             x = resample_x_of_y((com[:, 0], com[:, 1]), n_points)
-            d = rise_duration(t, com[:, 0], com[:, 1])
+            d = rise_duration(t, com[:, 0], com[:, 1], low, high)
         except TrajectoryError:
             continue
         counts["usable"] += 1
@@ -348,8 +355,8 @@ def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 
     meta = {"source": "squatsim.optimal (reference optimal-control solver)",
             "solutions": str(root), "config": config, "counts": counts, "synthetic": False,
             "observation": {"rate_hz": rate, "noise_m": noise, "seed": seed},
-            "duration": f"rise onset to end, {RISE_ONSET:.0%} to {RISE_END:.0%} of the rise "
-                        f"(comtraj.rise_duration)", "index": keep_i}
+            "duration": f"rise onset to end, {low:.0%} to {high:.0%} of the rise "
+                        f"(comtraj.rise_duration)", "rise_window": [low, high], "index": keep_i}
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
                           group=np.array(keep_i, dtype=np.int64), meta=meta,
                           duration=np.array(keep_d))

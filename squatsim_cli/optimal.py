@@ -41,6 +41,28 @@ def _add_safe_com_x(parser: argparse.ArgumentParser) -> None:
                              "MTP (default 1, squatsim.task.SAFE_COM_X_FEET)")
 
 
+def _add_bank_file(parser: argparse.ArgumentParser) -> None:
+    """``--rise-onset`` and ``--bank-file``: how the bank times each rise, and where it goes."""
+    parser.add_argument("--rise-onset", type=float, default=0.05,
+                        help="share of the rise that marks its onset, for the rise duration "
+                             "(default 0.05; recorded in the bank, and recorded trials are "
+                             "timed by the same rule)")
+    parser.add_argument("--bank-file", default="bank.npz",
+                        help="name of the bank in OUT (default bank.npz)")
+
+
+def _bank_window(parser: argparse.ArgumentParser, args: argparse.Namespace
+                 ) -> tuple[float, float]:
+    """The rise window of ``--rise-onset``, after checking it and ``--bank-file``."""
+    from comtraj import RISE_END
+
+    if not 0.0 < args.rise_onset < 0.5:
+        parser.error(f"--rise-onset must be in (0, 0.5), got {args.rise_onset}")
+    if Path(args.bank_file).name != args.bank_file or not args.bank_file.endswith(".npz"):
+        parser.error(f"--bank-file must be a file name ending in .npz, got {args.bank_file!r}")
+    return args.rise_onset, RISE_END
+
+
 def _well_posed_task(feet: float | None, body=None) -> dict:
     """The well-posed task's reward options, with the safety target at ``feet`` foot lengths of
     ``body`` (default: the reference body) when given, in metres as TaskConfig takes it."""
@@ -135,10 +157,12 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
     parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
     _add_safe_com_x(parser)
+    _add_bank_file(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
     if args.n < 1:
         parser.error(f"--n must be >= 1, got {args.n}")
+    window = _bank_window(parser, args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from squatsim.reference import bank_from_solutions, solve_bank
 
@@ -148,14 +172,15 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                    shards=args.shard[1])
         done = len(list((args.out / "solutions").glob("*.json")))
         if done < args.n:
-            print(f"{done} of {args.n} rises solved; bank.npz is written when all are")
+            print(f"{done} of {args.n} rises solved; {args.bank_file} is written when all are")
             return 0
-        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed)
+        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed,
+                                     rise_window=window)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    result.save(args.out / "bank.npz")
-    print(f"wrote {args.out / 'bank.npz'}: {len(result)} rises ({result.meta['counts']})")
+    result.save(args.out / args.bank_file)
+    print(f"wrote {args.out / args.bank_file}: {len(result)} rises ({result.meta['counts']})")
     return 0
 
 
@@ -181,20 +206,23 @@ def merge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     options.add_seed(parser, what="the observation noise (use the banks' own seed)")
     parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
     parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
+    _add_bank_file(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
+    window = _bank_window(parser, args)
     from squatsim.reference import bank_from_solutions, merge_banks
 
     try:
         merge_banks(args.banks, args.out)
-        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed)
+        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed,
+                                     rise_window=window)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    result.save(args.out / "bank.npz")
+    result.save(args.out / args.bank_file)
     kept = json.loads((args.out / "config.json").read_text())["merged"]
     print(", ".join(f"{m['bank']}: {m['kept']} kept" for m in kept))
-    print(f"wrote {args.out / 'bank.npz'}: {len(result)} rises ({result.meta['counts']})")
+    print(f"wrote {args.out / args.bank_file}: {len(result)} rises ({result.meta['counts']})")
     return 0
 
 

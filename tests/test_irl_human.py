@@ -248,6 +248,13 @@ def test_timing_gives_every_method_the_rise_duration_and_needs_a_timed_bank(setu
     assert evaluate_human_main([*args[:-1], "--bank", str(bank), "--npe",
                                 str(model_path.with_name("npe.pt")), str(subjects[0])]) == 2
     assert "NPE expects 60 points, the bank has 61" in capsys.readouterr().err
+    # the trials are timed by the bank's own rule, so a bank with a broken one is refused
+    broken = SimulationBank(timed.omega, timed.X, timed.group,
+                            {**timed.meta, "rise_window": [0.9, 0.1]}, timed.duration)
+    broken_path = broken.save(tmp_path / "broken.npz")
+    assert evaluate_human_main([*args[:-1], "--bank", str(broken_path), str(subjects[0])]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"error: {broken_path}: SimulationBank: meta field 'rise_window'")
     assert evaluate_human_main([*args[:-1], "--bank", str(bank), str(subjects[0])]) == 0
     out = capsys.readouterr().out
     assert "IRL-TM (path + duration)" in out and "IRL-DANN (path + duration)" in out

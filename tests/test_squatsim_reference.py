@@ -164,3 +164,43 @@ def test_safe_com_x_option_is_in_foot_lengths_and_checked(tmp_path):
                            "thesis", "--safe-com-x", "2", "--out", str(tmp_path / "s")],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "only for the grid study of the well-posed task" in proc.stderr
+
+
+def test_bank_records_its_rise_window_and_recorded_trials_are_timed_alike(tmp_path):
+    from comtraj import ComTrajectory, SimulationBank, rise_duration, write_csv
+    from comtraj.files import DatasetError
+    from squatsim.reference import bank_from_solutions
+
+    root = _fake_bank(tmp_path / "a", {0: 990.0, 1: 991.0})
+    plain = bank_from_solutions(root, seed=3, noise=0.0)
+    early = bank_from_solutions(root, seed=3, noise=0.0, rise_window=(0.02, 0.95))
+    assert plain.rise_window == (0.05, 0.95) and early.rise_window == (0.02, 0.95)
+    assert np.all(early.duration > plain.duration + 0.01)  # an earlier onset, a longer rise
+    early.save(tmp_path / "b.npz")
+    from comtraj import load_bank
+    assert load_bank(tmp_path / "b.npz").rise_window == (0.02, 0.95)
+    assert SimulationBank(plain.omega, plain.X).rise_window == (0.05, 0.95)  # older banks
+    with pytest.raises(DatasetError, match="meta field 'rise_window'"):
+        _ = SimulationBank(plain.omega, plain.X, meta={"rise_window": [0.9, 0.1]}).rise_window
+    with pytest.raises(ValueError, match="rise window"):
+        bank_from_solutions(root, rise_window=(0.5, 0.2))
+    # a recorded trial of the same rise, timed by the bank's rule
+    rec = json.loads((root / "solutions" / "00000.json").read_text())
+    t, com = np.array(rec["time"]), np.array(rec["com"])
+    csv = tmp_path / "s.csv"
+    write_csv(csv, [ComTrajectory(t, com[:, 0], com[:, 1], subject="s", trial="1")])
+    trials = SimulationBank.from_csv([csv], {"s": 0.1}, 60, early.rise_window)
+    assert trials.rise_window == (0.02, 0.95)
+    assert trials.duration[0] == pytest.approx(rise_duration(t, com[:, 0], com[:, 1], 0.02))
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--rise-onset", "0.6"], "--rise-onset must be in (0, 0.5), got 0.6"),
+    (["--bank-file", "../x.npz"], "--bank-file must be a file name ending in .npz"),
+])
+def test_bank_timing_options_are_checked(tmp_path, args, message):
+    proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "bank", "--n", "1",
+                           "--out", str(tmp_path / "b"), *args],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and message in proc.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "b").exists()
