@@ -315,19 +315,22 @@ def merge_banks(sources: list[str | Path], out: str | Path) -> Path:
 
 def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 0.002,
                         seed: int = 0, n_points: int = 60,
-                        rise_window: tuple[float, float] = (RISE_ONSET, RISE_END)
-                        ) -> SimulationBank:
+                        rise_window: tuple[float, float] = (RISE_ONSET, RISE_END),
+                        n: int | None = None) -> SimulationBank:
     """The :class:`comtraj.SimulationBank` of the rises :func:`solve_bank` wrote: each
     successful rise observed at ``rate`` Hz with Gaussian noise of ``noise`` m
     (:func:`comtraj.observe`), then its x = f(y) path and its rise duration by the rule used for
     recorded data (:func:`comtraj.rise_duration` with ``rise_window``, the onset and end
-    fractions, recorded in the bank for timing recorded trials alike). Rises that failed are
-    dropped and counted."""
+    fractions, recorded in the bank for timing recorded trials alike). With ``n``, only draws
+    ``0 .. n-1`` (a bank since grown by a larger ``n`` gives the same smaller bank). Rises that
+    failed are dropped and counted."""
     low, high = rise_window
     if not 0.0 <= low < high <= 1.0:
         raise ValueError(f"rise window: need 0 <= onset < end <= 1, got {low}, {high}")
     root = Path(out)
-    files = sorted((root / "solutions").glob("*.json"))
+    # draw i is solutions/{i:05d}.json: with n, the first n draws only (a bank grown since)
+    files = sorted(f for f in (root / "solutions").glob("*.json")
+                   if n is None or (f.stem.isdigit() and int(f.stem) < n))
     if not files:
         raise ValueError(f"{root}: no solutions/*.json (run solve_bank first)")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))

@@ -170,12 +170,13 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise,
                    task=_well_posed_task(args.safe_com_x), shard=args.shard[0],
                    shards=args.shard[1])
-        done = len(list((args.out / "solutions").glob("*.json")))
+        done = sum(f.stem.isdigit() and int(f.stem) < args.n
+                   for f in (args.out / "solutions").glob("*.json"))
         if done < args.n:
             print(f"{done} of {args.n} rises solved; {args.bank_file} is written when all are")
             return 0
         result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed,
-                                     rise_window=window)
+                                     rise_window=window, n=args.n)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

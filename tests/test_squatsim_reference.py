@@ -204,3 +204,14 @@ def test_bank_timing_options_are_checked(tmp_path, args, message):
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and message in proc.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "b").exists()
+
+
+def test_bank_of_the_first_n_draws_stays_the_same_when_the_bank_grows(tmp_path):
+    from squatsim.reference import bank_from_solutions
+
+    small = bank_from_solutions(_fake_bank(tmp_path / "a", {0: 990.0, 1: 991.0}), seed=3)
+    grown = _fake_bank(tmp_path / "b", {0: 990.0, 1: 991.0, 2: 992.0})
+    again = bank_from_solutions(grown, seed=3, n=2)
+    assert len(bank_from_solutions(grown, seed=3)) == 3 and len(again) == 2
+    np.testing.assert_array_equal(again.X, small.X)  # the same noise draws too
+    np.testing.assert_array_equal(again.duration, small.duration)
