@@ -147,8 +147,11 @@ class OptimalSolver:
         tried: set[tuple[int, int]] = set()  # (step count, which best it was seeded from)
         generation = 0  # counts the bests so far
 
+        def mark(k: int) -> tuple[int, int]:  # without re-seeding, a step count is tried once
+            return k, generation if self.config.reseed else 0
+
         def attempt(k: int, seed: OptimalSolution | None) -> OptimalSolution:
-            tried.add((k, generation if self.config.reseed else 0))
+            tried.add(mark(k))
             return self._solve_steps(k, float(omega), x0, seed)
 
         best = attempt(steps, guess)
@@ -162,8 +165,7 @@ class OptimalSolver:
             while improved:
                 improved = False
                 for k in (best.steps + stride, best.steps - stride):
-                    if 10 <= k <= max_steps and (
-                            k, generation if self.config.reseed else 0) not in tried:
+                    if 10 <= k <= max_steps and mark(k) not in tried:
                         cand = attempt(k, best)
                         if _better(cand, best):
                             best, improved, generation = cand, True, generation + 1
