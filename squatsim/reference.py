@@ -257,6 +257,13 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
     return out
 
 
+def solution_files(out: str | Path, n: int | None = None) -> list[Path]:
+    """The rise records :func:`solve_bank` wrote in ``out/solutions`` (draw ``i`` is
+    ``{i:05d}.json``), in draw order; with ``n``, those of draws ``0 .. n-1`` only."""
+    return sorted(f for f in (Path(out) / "solutions").glob("*.json")
+                  if n is None or (f.stem.isdigit() and int(f.stem) < n))
+
+
 #: what must agree between banks for their rise ``i`` to be the same draw (omega and start)
 _DRAW_FIELDS = ("seed", "omega", "start_noise_rad", "body", "task")
 
@@ -285,7 +292,7 @@ def merge_banks(sources: list[str | Path], out: str | Path) -> Path:
                                  f"draws")
     best: dict[int, tuple[tuple, dict]] = {}
     for root in roots:
-        for f in sorted((root / "solutions").glob("*.json")):
+        for f in solution_files(root):
             try:
                 rec = json.loads(f.read_text())
                 key = (bool(rec["success"]), bool(rec["converged"]),
@@ -328,9 +335,7 @@ def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 
     if not 0.0 <= low < high <= 1.0:
         raise ValueError(f"rise window: need 0 <= onset < end <= 1, got {low}, {high}")
     root = Path(out)
-    # draw i is solutions/{i:05d}.json: with n, the first n draws only (a bank grown since)
-    files = sorted(f for f in (root / "solutions").glob("*.json")
-                   if n is None or (f.stem.isdigit() and int(f.stem) < n))
+    files = solution_files(root, n)
     if not files:
         raise ValueError(f"{root}: no solutions/*.json (run solve_bank first)")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))

@@ -43,10 +43,10 @@ def _add_safe_com_x(parser: argparse.ArgumentParser) -> None:
 
 def _add_bank_file(parser: argparse.ArgumentParser) -> None:
     """``--rise-onset`` and ``--bank-file``: how the bank times each rise, and where it goes."""
-    parser.add_argument("--rise-onset", type=float, default=0.05,
+    parser.add_argument("--rise-onset", type=float, default=None,
                         help="share of the rise that marks its onset, for the rise duration "
-                             "(default 0.05; recorded in the bank, and recorded trials are "
-                             "timed by the same rule)")
+                             "(default comtraj.RISE_ONSET, 0.05; recorded in the bank, and "
+                             "recorded trials are timed by the same rule)")
     parser.add_argument("--bank-file", default="bank.npz",
                         help="name of the bank in OUT (default bank.npz)")
 
@@ -54,18 +54,19 @@ def _add_bank_file(parser: argparse.ArgumentParser) -> None:
 def _bank_window(parser: argparse.ArgumentParser, args: argparse.Namespace
                  ) -> tuple[float, float]:
     """The rise window of ``--rise-onset``, after checking it and ``--bank-file``."""
-    from comtraj import RISE_END
+    from comtraj import RISE_END, RISE_ONSET
 
-    if not 0.0 < args.rise_onset < 0.5:
-        parser.error(f"--rise-onset must be in (0, 0.5), got {args.rise_onset}")
+    onset = RISE_ONSET if args.rise_onset is None else args.rise_onset
+    if not 0.0 < onset < 0.5:
+        parser.error(f"--rise-onset must be in (0, 0.5), got {onset}")
     if Path(args.bank_file).name != args.bank_file or not args.bank_file.endswith(".npz"):
         parser.error(f"--bank-file must be a file name ending in .npz, got {args.bank_file!r}")
-    return args.rise_onset, RISE_END
+    return onset, RISE_END
 
 
-def _well_posed_task(feet: float | None, body=None) -> dict:
+def _well_posed_task(feet: float | None) -> dict:
     """The well-posed task's reward options, with the safety target at ``feet`` foot lengths of
-    ``body`` (default: the reference body) when given, in metres as TaskConfig takes it."""
+    the reference body when given, in metres as TaskConfig takes it."""
     from squatsim.body import REFERENCE_BODY
     from squatsim.task import WELL_POSED_TASK
 
@@ -73,7 +74,7 @@ def _well_posed_task(feet: float | None, body=None) -> dict:
         return dict(WELL_POSED_TASK)
     if not 0.0 <= feet <= 4.0:
         raise ValueError(f"--safe-com-x: must be in [0, 4] foot lengths, got {feet}")
-    return {**WELL_POSED_TASK, "safe_com_x": round(feet * (body or REFERENCE_BODY).foot_length, 6)}
+    return {**WELL_POSED_TASK, "safe_com_x": round(feet * REFERENCE_BODY.foot_length, 6)}
 
 
 def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
@@ -164,14 +165,13 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         parser.error(f"--n must be >= 1, got {args.n}")
     window = _bank_window(parser, args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from squatsim.reference import bank_from_solutions, solve_bank
+    from squatsim.reference import bank_from_solutions, solution_files, solve_bank
 
     try:
         solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise,
                    task=_well_posed_task(args.safe_com_x), shard=args.shard[0],
                    shards=args.shard[1])
-        done = sum(f.stem.isdigit() and int(f.stem) < args.n
-                   for f in (args.out / "solutions").glob("*.json"))
+        done = len(solution_files(args.out, args.n))
         if done < args.n:
             print(f"{done} of {args.n} rises solved; {args.bank_file} is written when all are")
             return 0
@@ -192,9 +192,9 @@ Banks made by squatsim optimal bank with the same --seed, --start-noise and task
 draws (omega and start) under the same index, whatever search solved them. This keeps, for each
 draw, the rise that stood up, converged and reached the highest solver return, notes which bank
 it came from, and writes OUT/solutions, OUT/config.json and OUT/bank.npz (observed at --rate Hz
-with --noise m, from --seed).
+with --noise m, from the banks' seed unless --seed says otherwise).
 
-Example: squatsim optimal merge --banks runs/bank-a/train runs/bank-b/train --seed 1 \\
+Example: squatsim optimal merge --banks runs/bank-a/train runs/bank-b/train \\
              --out runs/bank-best/train
 """
 
@@ -204,7 +204,9 @@ def merge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser = options.parser(prog, MERGE)
     parser.add_argument("--banks", type=Path, nargs="+", required=True,
                         help="bank folders (each with config.json and solutions/)")
-    options.add_seed(parser, what="the observation noise (use the banks' own seed)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seed of the observation noise (default: the banks' own seed, as "
+                             "squatsim optimal bank uses)")
     parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
     parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
     _add_bank_file(parser)
@@ -215,7 +217,10 @@ def merge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 
     try:
         merge_banks(args.banks, args.out)
-        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed,
+        seed = args.seed
+        if seed is None:
+            seed = int(json.loads((args.out / "config.json").read_text())["seed"])
+        result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=seed,
                                      rise_window=window)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
