@@ -261,3 +261,21 @@ def test_timing_gives_every_method_the_rise_duration_and_needs_a_timed_bank(setu
     rows = list(csv.DictReader((tmp_path / "o" / "omega_per_trial.csv").open()))
     assert {r["method"] for r in rows} == {"IRL-TM", "IRL-DANN"} and len(rows) == 2 * 3
     assert all(0.0 <= float(r["omega"]) <= 1.0 for r in rows)
+
+
+def test_timed_trials_use_the_window_they_are_given(tmp_path):
+    """With --timing, each trial's appended log-duration is timed by the bank's window."""
+    from comtraj import ComTrajectory, rise_duration, write_csv
+    from irl.human import HumanResult, _read_trials
+
+    t = np.linspace(0.0, 2.0, 201)
+    s = (1 - np.cos(np.pi * t / 2.0)) / 2
+    x, y = 0.3 * np.sin(np.pi * s), 0.5 + 0.45 * s
+    f = write_csv(tmp_path / "s.csv", [ComTrajectory(t, x, y, subject="s", trial="1")])
+    for window in (None, (0.02, 0.95)):
+        [trial] = _read_trials([f], 60, "m", 1, 60.0, HumanResult(), print, window)
+        assert trial["x"][-1] == pytest.approx(60.0 * np.log(rise_duration(t, x, y,
+                                                                           *(window or ()))))
+    early = _read_trials([f], 60, "m", 1, 60.0, HumanResult(), print, (0.02, 0.95))[0]["x"][-1]
+    plain = _read_trials([f], 60, "m", 1, 60.0, HumanResult(), print, None)[0]["x"][-1]
+    assert early > plain + 0.1  # the earlier onset makes a longer rise
