@@ -18,8 +18,8 @@ TERMINATION_REASONS = ("", "success", "nonfinite", "joint_limit", "head_low", "t
                        "lost_footing")
 RUNNING, SUCCESS, NONFINITE, JOINT_LIMIT, HEAD_LOW, TIME_LIMIT, LOST_FOOTING = range(7)
 REWARD_FORMS = ("cost", "thesis")
-#: Default ``safe_com_x`` of the cost form, in foot lengths ahead of the MTP joint.
-SAFE_COM_X_FEET = 1.0
+#: Default safety target of the cost form, in foot lengths ahead of the MTP joint (deviation S14).
+SAFE_COM_X_FEET = 1.5
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,8 @@ class TaskConfig:
     omega: float = 0.5
     reward: str = "cost"
     height_weight: float = 0.1  # weight of h_hat in the running reward (eq. 14: 1)
-    safe_com_x: float | None = None  # metres ahead of the MTP; None = SAFE_COM_X_FEET foot lengths
+    safe_com_x_feet: float = SAFE_COM_X_FEET  # safety target, foot lengths ahead of the MTP
+    safe_com_x: float | None = None  # the target in metres instead (overrides safe_com_x_feet)
     success_reward: float = 1000.0
     fail_base: float = -100.0
     fail_height: float = 400.0
@@ -66,6 +67,10 @@ class TaskConfig:
             raise ValueError(f"reward must be one of {REWARD_FORMS}, got {self.reward!r}")
         if self.safe_com_x is not None and not np.isfinite(self.safe_com_x):
             raise ValueError(f"safe_com_x must be finite, got {self.safe_com_x}")
+        if not (isinstance(self.safe_com_x_feet, (int, float))
+                and 0.0 <= float(self.safe_com_x_feet) <= 4.0):
+            raise ValueError(f"safe_com_x_feet must be a number in [0, 4] foot lengths, got "
+                             f"{self.safe_com_x_feet!r}")
         if not (isinstance(self.height_weight, (int, float)) and self.height_weight >= 0):
             raise ValueError(f"height_weight must be a number >= 0, got {self.height_weight!r}")
         if self.effort_power not in (1.0, 2.0):
@@ -81,8 +86,8 @@ class SquatTask:
         self.config, self.body = config, body
         self.standing_height = standing_com_height(body)
         self.com_x_scale = config.com_x_scale or body.foot_length
-        self.safe_com_x = (SAFE_COM_X_FEET * body.foot_length if config.safe_com_x is None
-                           else config.safe_com_x)
+        self.safe_com_x = (config.safe_com_x_feet * body.foot_length
+                           if config.safe_com_x is None else config.safe_com_x)
         ranges = np.array(body.joint_ranges)
         self.q_low, self.q_high = ranges[:, 0], ranges[:, 1]
 
@@ -147,8 +152,10 @@ class SquatTask:
 
 #: The well-posed task of issue 11, the env's default (docs/deviations.md S14-S17): a cost per
 #: step that never pays to wait, a squared effort, a weak height term; with the foot-support
-#: physics :data:`WELL_POSED_PHYSICS`.
-WELL_POSED_TASK = {"reward": "cost", "effort_power": 2.0, "height_weight": 0.1}
+#: physics :data:`WELL_POSED_PHYSICS`. The safety target is written out, so that every record of
+#: the task names it (records made before it was, omit it: they used one foot length).
+WELL_POSED_TASK = {"reward": "cost", "effort_power": 2.0, "height_weight": 0.1,
+                   "safe_com_x_feet": SAFE_COM_X_FEET}
 #: Simulator options of the well-posed task: a foot on the floor and a push that resists rising.
 WELL_POSED_PHYSICS = {"support": "foot", "backward_push": True}
 #: The thesis's task as printed (eqs. 12-14, a pinned MTP joint with a fixed torque limit).
@@ -157,3 +164,28 @@ THESIS_PHYSICS = {"support": "thesis", "backward_push": False}
 #: Env keyword arguments of each named task (``--task`` of the commands that train or solve).
 TASKS = {"well-posed": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS},
          "thesis": {**THESIS_TASK, **THESIS_PHYSICS}}
+
+
+def recorded_task(record: dict) -> TaskConfig:
+    """The :class:`TaskConfig` that a record's ``task`` dict (or env keyword arguments) describes.
+
+    Keys that are not reward or termination settings (physics, body) are ignored. A record of the
+    cost form that names no safety target was made when the default target was one foot length.
+    """
+    fields = {k: v for k, v in record.items() if k in TaskConfig.__dataclass_fields__}
+    if (fields.get("reward", "cost") == "cost"
+            and "safe_com_x" not in fields and "safe_com_x_feet" not in fields):
+        fields["safe_com_x_feet"] = 1.0
+    return TaskConfig(**fields)
+
+
+def same_rewards(a: TaskConfig, b: TaskConfig, body: BodyModel) -> bool:
+    """Whether two task configs pay every step of ``body`` alike (omega aside; the safety target
+    compared in metres, to 1e-6 m, and only where the cost form uses it)."""
+    keys = ("reward", "height_weight", "effort_power", "effort_scale", "success_reward",
+            "fail_base", "fail_height", "fail_abs_height", "success_height", "success_speed",
+            "head_fail_fraction")
+    ta, tb = SquatTask(a, body), SquatTask(b, body)
+    return (all(getattr(a, k) == getattr(b, k) for k in keys)
+            and abs(ta.com_x_scale - tb.com_x_scale) < 1e-9
+            and (a.reward != "cost" or abs(ta.safe_com_x - tb.safe_com_x) < 1e-6))

@@ -38,7 +38,8 @@ def _omegas(text: str) -> tuple[float, ...]:
 def _add_safe_com_x(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--safe-com-x", type=float, default=None, metavar="FEET",
                         help="the well-posed task's safety target, in foot lengths ahead of the "
-                             "MTP (default 1, squatsim.task.SAFE_COM_X_FEET)")
+                             "MTP (default 1.5, squatsim.task.SAFE_COM_X_FEET; the thesis gives "
+                             "none, docs/deviations.md S14)")
 
 
 def _add_bank_file(parser: argparse.ArgumentParser) -> None:
@@ -65,8 +66,8 @@ def _bank_window(parser: argparse.ArgumentParser, args: argparse.Namespace
 
 
 def _well_posed_task(feet: float | None) -> dict:
-    """The well-posed task's reward options, with the safety target at ``feet`` foot lengths of
-    the reference body when given, in metres as TaskConfig takes it."""
+    """The well-posed task's reward options; with ``feet``, the safety target at that many foot
+    lengths of the reference body (the body these commands solve), recorded in metres."""
     from squatsim.body import REFERENCE_BODY
     from squatsim.task import WELL_POSED_TASK
 
@@ -74,7 +75,8 @@ def _well_posed_task(feet: float | None) -> dict:
         return dict(WELL_POSED_TASK)
     if not 0.0 <= feet <= 4.0:
         raise ValueError(f"--safe-com-x: must be in [0, 4] foot lengths, got {feet}")
-    return {**WELL_POSED_TASK, "safe_com_x": round(feet * REFERENCE_BODY.foot_length, 6)}
+    task = {k: v for k, v in WELL_POSED_TASK.items() if k != "safe_com_x_feet"}
+    return {**task, "safe_com_x": round(feet * REFERENCE_BODY.foot_length, 6)}
 
 
 def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
@@ -115,9 +117,13 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
         task, config = {}, OptimalConfig(support="thesis", backward_push=False)
     else:
         task, config = dict(WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
-    out = write_optimal_templates(args.out, args.omegas or GRID, body=body, trials=args.trials,
-                                  start_noise=args.start_noise, seed=args.seed, task=task,
-                                  config=config)
+    try:
+        out = write_optimal_templates(args.out, args.omegas or GRID, body=body,
+                                      trials=args.trials, start_noise=args.start_noise,
+                                      seed=args.seed, task=task, config=config)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     print(f"wrote {out}")
     return 0
 
@@ -321,7 +327,8 @@ def gap(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     from comtraj import DatasetError, load_dataset
     from comtraj.files import atomic_file
     from squatsim.analysis import gap_table, replay_top_episodes
-    from squatsim.task import TASKS
+    from squatsim.body import REFERENCE_BODY
+    from squatsim.task import TASKS, recorded_task, same_rewards
 
     try:
         ds = load_dataset(args.templates)
@@ -336,8 +343,13 @@ def gap(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
               f"(it has {have}); is it a squatsim optimal study output?", file=sys.stderr)
         return 2
     task = TASKS[args.task]
-    if any(study.get("task", {}).get(k) != task[k] for k in study.get("task", {})):
-        print(f"error: {args.study}: field 'task' is {study['task']}, not the --task "
+    try:
+        same = same_rewards(recorded_task(study.get("task", {})), recorded_task(task),
+                            REFERENCE_BODY)
+    except (TypeError, ValueError, AttributeError):
+        same = False
+    if not same:
+        print(f"error: {args.study}: field 'task' is {study.get('task')}, not the --task "
               f"{args.task!r} the episodes are replayed in", file=sys.stderr)
         return 2
     try:

@@ -198,7 +198,12 @@ def test_no_package_imports_the_command():
 @pytest.mark.parametrize("study, message", [
     ({}, "field 'rows' has no time limit '8'"),
     ({"rows": {"8": []}, "task": {"reward": "thesis"}}, "field 'task' is"),
-    ({"rows": {"8": [{"omega": 0.5}]}, "task": {}}, "lacks a numeric omega or env_return"),
+    # a study of the well-posed task from before its safety target was written out: 1 foot
+    ({"rows": {"8": []}, "task": {"reward": "cost", "effort_power": 2.0, "height_weight": 0.1}},
+     "field 'task' is"),
+    ({"rows": {"8": [{"omega": 0.5}]}, "task": {"reward": "cost", "effort_power": 2.0,
+                                                "height_weight": 0.1, "safe_com_x_feet": 1.5}},
+     "lacks a numeric omega or env_return"),
 ])
 def test_optimal_gap_names_the_study_file_and_field(tmp_path, capsys, study, message):
     import json

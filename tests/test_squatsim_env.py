@@ -121,6 +121,43 @@ def test_running_reward_is_height_minus_ecological_cost():
     assert r0["reward_effort"][0] == 0 and r0["reward_safety"][0] > 0
 
 
+def test_cost_safety_term_is_the_lean_missing_to_a_target_in_each_bodys_foot_lengths():
+    from squatsim.body import BodyModel
+    from squatsim.task import SAFE_COM_X_FEET, WELL_POSED_TASK
+
+    assert WELL_POSED_TASK["safe_com_x_feet"] == SAFE_COM_X_FEET == 1.5  # written into records
+    small = BodyModel.from_anthropometry(1.60, 55.0, "female")
+    for body in (REFERENCE_BODY, small):
+        for config, target in ((TaskConfig(omega=0.2), 1.5 * body.foot_length),
+                               (TaskConfig(omega=0.2, safe_com_x_feet=1.0), body.foot_length),
+                               (TaskConfig(omega=0.2, safe_com_x=0.3), 0.3)):  # metres win
+            task = SquatTask(config, body)
+            assert task.safe_com_x == pytest.approx(target)
+            terms = _evaluate(task, com=(0.05, 0.8))[2]
+            assert terms["reward_safety"][0] == pytest.approx(
+                -0.8 * (target - 0.05) / body.foot_length)
+            assert _evaluate(task, com=(target + 0.01, 0.8))[2]["reward_safety"][0] == 0.0
+    with pytest.raises(ValueError, match="safe_com_x_feet"):
+        TaskConfig(safe_com_x_feet=-1.0)
+
+
+def test_recorded_tasks_read_their_safety_target_and_compare_by_what_they_pay():
+    from squatsim.task import THESIS_TASK, WELL_POSED_TASK, recorded_task, same_rewards
+
+    old = recorded_task({"reward": "cost", "effort_power": 2.0, "height_weight": 0.1})
+    assert old.safe_com_x_feet == 1.0  # written before the target was: one foot length
+    now = recorded_task({**WELL_POSED_TASK, "support": "foot"})  # physics keys are ignored
+    metres = recorded_task({"reward": "cost", "effort_power": 2.0, "height_weight": 0.1,
+                            "safe_com_x": round(1.5 * REFERENCE_BODY.foot_length, 6)})
+    assert same_rewards(now, metres, REFERENCE_BODY)
+    assert not same_rewards(now, old, REFERENCE_BODY)
+    assert not same_rewards(now, recorded_task({**WELL_POSED_TASK, "height_weight": 1.0}),
+                            REFERENCE_BODY)
+    thesis = recorded_task(THESIS_TASK)  # the thesis's reward has no target to compare
+    assert same_rewards(thesis, recorded_task({**THESIS_TASK, "safe_com_x_feet": 3.0}),
+                        REFERENCE_BODY)
+
+
 def test_success_when_high_and_slow():
     task = SquatTask(TaskConfig(), REFERENCE_BODY)
     h = standing_com_height(REFERENCE_BODY)

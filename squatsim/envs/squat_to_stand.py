@@ -10,7 +10,7 @@ from gymnasium import spaces
 
 from squatsim.batch import SquatBatch, StartConfig
 from squatsim.body import REFERENCE_BODY, BodyModel
-from squatsim.task import RUNNING, TaskConfig
+from squatsim.task import RUNNING, SAFE_COM_X_FEET, TaskConfig
 
 
 class SquatToStandEnv(gym.Env):
@@ -67,7 +67,8 @@ class SquatToStandEnv(gym.Env):
     | effort_scale        | 1.0              | normalised torque norm worth 1 in the cost     |
     | success_reward, fail_base, fail_height, fail_abs_height | 1000, -100, 400, True | TaskConfig |
     | reward              | "cost"           | no step pays (S14); "thesis": eq. 14 as printed |
-    | safe_com_x          | foot length      | with "cost": lean (m) beyond which safety costs 0 |
+    | safe_com_x_feet     | 1.5              | with "cost": lean (feet) where safety costs 0 |
+    | safe_com_x          | None             | that target in metres (overrides safe_com_x_feet) |
     | effort_power        | 2                | 2: the square of eq. 13's norm (S15); 1: the norm |
     | height_weight       | 0.1              | weight of h_hat in the running reward (thesis: 1) |
     | support             | "foot"           | COP in the foot (S17); "thesis": pinned, +-limit |
@@ -104,6 +105,7 @@ class SquatToStandEnv(gym.Env):
         com_x_scale: float | None = None,
         effort_scale: float = 1.0,
         reward: str = "cost",
+        safe_com_x_feet: float = SAFE_COM_X_FEET,
         safe_com_x: float | None = None,
         effort_power: float = 2.0,
         height_weight: float = 0.1,
@@ -125,6 +127,7 @@ class SquatToStandEnv(gym.Env):
             omega=omega, success_reward=success_reward, fail_base=fail_base,
             fail_height=fail_height, fail_abs_height=fail_abs_height, com_x_scale=com_x_scale,
             effort_scale=effort_scale, reward=reward, safe_com_x=safe_com_x,
+            safe_com_x_feet=safe_com_x_feet,
             effort_power=effort_power, height_weight=height_weight,
             time_limit=time_limit,
         )
