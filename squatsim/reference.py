@@ -91,7 +91,7 @@ def write_optimal_templates(
     starts = perturbed_starts(body, trials, start_noise, seed)
     env_kwargs = {**task, **config.env_kwargs(), "body_height": body.height,
                   "body_mass": body.mass, "body_sex": body.sex}
-    write_manifest(out, {
+    record = json.loads(json.dumps({
         "solver_kind": "optimal", "omegas": list(omegas), "trials": trials, "seed": seed,
         "spread": {"how": "start pose perturbed", "trial_1": "the env's noise-free squat",
                    "others": f"joint angles + uniform noise of +-{start_noise} rad, at rest",
@@ -100,7 +100,17 @@ def write_optimal_templates(
         "task": task, "optimal": asdict(config),
         "starts": _starts_record(anchors),
         "solver": {"kind": "optimal", "env_kwargs": env_kwargs},
-    })
+    }))
+    manifest = out / "manifest.json"
+    if manifest.exists():  # a resumed dataset must be the one it was begun as
+        begun = json.loads(manifest.read_text()).get("config", {})
+        for key, value in record.items():
+            if begun.get(key) != value:
+                raise ValueError(f"{manifest}: field 'config.{key}' is {begun.get(key)!r}, not "
+                                 f"{value!r}: the dataset was begun with other settings "
+                                 f"(resume it with those, or give another --out)")
+    else:
+        write_manifest(out, record)
     solver = AnchoredSolver(body, TaskConfig(**task), config, anchors, log=log,
                             cache=out / "anchors")
     for trial, x0 in enumerate(starts, start=1):
@@ -194,6 +204,10 @@ def _starts_record(anchors: tuple[float, ...]) -> str:
 
 # -- banks of optimal rises (parameter recovery, issue 11 section 4) ---------------------------
 
+#: what must agree between banks for their rise ``i`` to be the same draw (omega and start)
+_DRAW_FIELDS = ("seed", "omega", "start_noise_rad", "body", "task")
+
+
 def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFERENCE_BODY,
                start_noise: float = 0.03, task: dict | None = None,
                config: OptimalConfig | None = None, shard: int = 0, shards: int = 1,
@@ -220,16 +234,21 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
     out = Path(out)
     (out / "solutions").mkdir(parents=True, exist_ok=True)
     config_path = out / "config.json"
-    if config_path.exists():  # a resumed bank keeps the record of how it was begun, and grows
+    begun = json.loads(json.dumps({
+        "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
+        "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
+        "optimal": asdict(config), "starts": _starts_record(anchor_omegas)}))
+    if config_path.exists():  # a resumed bank keeps the settings it was begun with, and grows
         record = json.loads(config_path.read_text())
+        for key in (*_DRAW_FIELDS, "optimal", "starts"):
+            if record.get(key) != begun[key]:
+                raise ValueError(f"{config_path}: field {key!r} is {record.get(key)!r}, not "
+                                 f"{begun[key]!r}: the bank was begun with other settings "
+                                 f"(resume it with those, or give another --out)")
         if n > record.get("n", 0):
             config_path.write_text(json.dumps({**record, "n": n}, indent=1))
     else:
-        config_path.write_text(json.dumps({
-            "n": n, "seed": seed, "omega": "uniform on [0, 1]", "start_noise_rad": start_noise,
-            "body": {"height": body.height, "mass": body.mass, "sex": body.sex}, "task": task,
-            "optimal": asdict(config), "starts": _starts_record(anchor_omegas)},
-            indent=1))
+        config_path.write_text(json.dumps(begun, indent=1))
     solver = AnchoredSolver(body, TaskConfig(**task), config, anchor_omegas, log=log,
                             cache=out / "anchors")
     todo = [i for i in sorted(range(shard, n, shards), key=lambda j: omegas[j])
@@ -264,8 +283,6 @@ def solution_files(out: str | Path, n: int | None = None) -> list[Path]:
                   if n is None or (f.stem.isdigit() and int(f.stem) < n))
 
 
-#: what must agree between banks for their rise ``i`` to be the same draw (omega and start)
-_DRAW_FIELDS = ("seed", "omega", "start_noise_rad", "body", "task")
 
 
 def merge_banks(sources: list[str | Path], out: str | Path) -> Path:

@@ -120,6 +120,42 @@ def _fake_bank(root: Path, returns: dict[int, float], *, task: dict | None = Non
     return root
 
 
+def test_templates_resumed_with_other_settings_are_refused_before_anything_is_solved(tmp_path):
+    from comtraj import write_manifest
+
+    out = tmp_path / "t"
+    # the main command's set as if begun in the 1-foot task (its record before the target was
+    # written out), resumed with the command that made it
+    config = json.loads((ROOT / "data" / "templates-optimal" / "manifest.json").read_text())[
+        "config"]
+    write_manifest(out, {**config, "task": {"reward": "cost", "effort_power": 2.0,
+                                            "height_weight": 0.1}})
+    before = (out / "manifest.json").read_text()
+    proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "templates",
+                           "--trials", "3", "--start-noise", "0.03", "--seed", "0", "--out",
+                           str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.startswith(f"error: {out / 'manifest.json'}: field 'config.task' is ")
+    assert "begun with other settings" in proc.stderr and len(proc.stderr.splitlines()) == 1
+    assert (out / "manifest.json").read_text() == before
+    assert not (out / "solutions").exists() and not list((out / "units").iterdir())
+
+
+def test_a_bank_resumed_with_other_settings_is_refused_before_anything_is_solved(tmp_path):
+    from squatsim.reference import solve_bank
+    from squatsim.task import WELL_POSED_TASK
+
+    root = _fake_bank(tmp_path / "a", {0: 990.0}, task={"reward": "cost", "effort_power": 2.0,
+                                                         "height_weight": 0.1})  # a 1-foot bank
+    before = sorted(p.name for p in (root / "solutions").iterdir())
+    with pytest.raises(ValueError) as err:
+        solve_bank(root, 3, seed=3, task=dict(WELL_POSED_TASK))
+    assert str(err.value).startswith(f"{root / 'config.json'}: field 'task' is ")
+    assert "begun with other settings" in str(err.value)
+    assert sorted(p.name for p in (root / "solutions").iterdir()) == before
+    assert json.loads((root / "config.json").read_text())["n"] == 1  # not grown either
+
+
 def test_merge_banks_keeps_the_best_solution_of_each_draw(tmp_path):
     from squatsim.reference import bank_from_solutions, merge_banks
 
@@ -153,7 +189,10 @@ def test_safe_com_x_option_is_in_foot_lengths_and_checked(tmp_path):
     from squatsim_cli.optimal import _well_posed_task
 
     assert _well_posed_task(None) == WELL_POSED_TASK
-    assert _well_posed_task(2.0)["safe_com_x"] == pytest.approx(2 * REFERENCE_BODY.foot_length)
+    from squatsim.task import SquatTask, TaskConfig
+
+    target = SquatTask(TaskConfig(**_well_posed_task(2.0)), REFERENCE_BODY).safe_com_x
+    assert target == pytest.approx(2 * REFERENCE_BODY.foot_length)
     proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "bank", "--n", "1",
                            "--safe-com-x", "9", "--out", str(tmp_path / "b")],
                           capture_output=True, text=True, cwd=ROOT)
