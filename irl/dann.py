@@ -15,7 +15,7 @@ Saved as two files: ``PATH`` (torch state dict) and ``PATH.json`` (config, norma
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,9 +23,11 @@ import torch
 from torch import nn
 
 from irl._torch import load_standardised_model, save_model, seed_all, to_tensor
-from irl.data import as_bank
+from irl.data import as_bank, group_folds
 
 MODEL_FORMAT = "irl-dann"
+#: weight decays :func:`weight_decay_by_cv` chooses from where IRL-DANN is fitted on a bank
+WEIGHT_DECAY_GRID = (0.0, 1e-3, 1e-2, 3e-2)
 MODEL_VERSION = 1
 
 
@@ -146,3 +148,27 @@ class DANN:
     def load(cls, path: str | Path) -> DANN:
         """Load a model written by :meth:`save`; errors name the file."""
         return load_standardised_model(cls, DANNConfig, path, MODEL_FORMAT, MODEL_VERSION)
+
+
+def weight_decay_by_cv(X: np.ndarray, omega: np.ndarray, group: np.ndarray | None,
+                       config: DANNConfig, grid: tuple[float, ...], n_folds: int = 5
+                       ) -> tuple[float, list[float]]:
+    """The weight decay in ``grid`` with the lowest ``n_folds``-fold cross-validated MSE (folds
+    of whole groups, stratified by omega, seeded by ``config.seed``), and each one's MSE.
+
+    For small banks, where the unregularised MLP fits the path's noise: on 92 optimal rises
+    it is what keeps IRL-DANN from using the rise duration as well as a straight line does.
+    """
+    if not grid:
+        raise ValueError("weight_decay_by_cv: the grid is empty")
+    X, omega = np.asarray(X, dtype=np.float64), np.asarray(omega, dtype=np.float64)
+    folds = group_folds(omega, group, n_folds, np.random.default_rng(config.seed))
+    mse = []
+    for wd in grid:
+        sq = 0.0
+        for f in range(n_folds):
+            held = folds == f
+            model = DANN(replace(config, weight_decay=float(wd))).fit(X[~held], omega[~held])
+            sq += float(np.sum((model.predict(X[held]) - omega[held]) ** 2))
+        mse.append(sq / len(omega))
+    return float(grid[int(np.argmin(mse))]), mse

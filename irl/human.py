@@ -48,7 +48,7 @@ from comtraj import (
 )
 from comtraj.files import write_rows
 from irl import plots
-from irl.dann import DANN
+from irl.dann import DANN, WEIGHT_DECAY_GRID, weight_decay_by_cv
 from irl.misspecification import MisspecConfig, MisspecificationTest
 from irl.posterior import NPE, KernelPosterior, NPEConfig, OmegaPosterior
 from irl.study import StudyConfig, preset, train_final_dann
@@ -417,9 +417,11 @@ def _timed_predictors(bank: SimulationBank, grid: np.ndarray, methods: Sequence[
             f"k={tm.k_:g} (cross-validated)")
         predictors["tm"] = tm.predict
     if "dann" in methods:
-        model = DANN(replace(cfg.dann, n_points=bank.n_points, seed=seed))
-        model.fit(bank.X, bank.omega)
-        log(f"IRL-DANN (path + duration): trained on {len(bank)} simulations")
+        dcfg = replace(cfg.dann, n_points=bank.n_points, seed=seed)
+        wd, _ = weight_decay_by_cv(bank.X, bank.omega, bank.group, dcfg, WEIGHT_DECAY_GRID)
+        model = DANN(replace(dcfg, weight_decay=wd)).fit(bank.X, bank.omega)
+        log(f"IRL-DANN (path + duration): trained on {len(bank)} simulations, weight decay "
+            f"{wd:g} (cross-validated)")
         predictors["dann"] = model.predict
     return predictors
 

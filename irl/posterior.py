@@ -351,6 +351,12 @@ class NPEConfig:
             constant ``lr``, 3e-4: early-stopped models were better than at 1e-3; the trunk's
             ``output`` and ``seed`` are not used).
         n_bins: bins of the softmax head over [0, 1]; must divide ``n_cells``.
+        bin_options: bin counts to choose from; when given, ``fit`` trains one head per count
+            on the same split and keeps the one whose early-stopped held-out ``-log q`` is
+            lowest (a density per unit omega, so comparable across counts). A fine histogram
+            on a small bank is overconfident from its first steps, and early stopping then
+            keeps a nearly untrained net. Empty: ``n_bins`` only. The fitted model's
+            ``config`` names the chosen count (and no options).
         n_cells: cells of the output :class:`OmegaPosterior`.
         val_fraction: share of the simulations (whole groups) held out for early stopping.
         eval_every: training steps between validation losses.
@@ -360,6 +366,7 @@ class NPEConfig:
 
     trunk: DANNConfig = field(default_factory=lambda: DANNConfig(n_steps=4000, lr=3e-4))
     n_bins: int = 40
+    bin_options: tuple[int, ...] = (10, 20, 40)
     n_cells: int = N_CELLS
     val_fraction: float = 0.15
     eval_every: int = 50
@@ -369,9 +376,11 @@ class NPEConfig:
     def __post_init__(self) -> None:
         if isinstance(self.trunk, dict):
             object.__setattr__(self, "trunk", DANNConfig(**self.trunk))
-        if self.n_bins < 2 or self.n_cells % self.n_bins:
-            raise ValueError(f"n_bins ({self.n_bins}) must be >= 2 and divide n_cells "
-                             f"({self.n_cells})")
+        object.__setattr__(self, "bin_options", tuple(int(b) for b in self.bin_options))
+        for b in (self.n_bins, *self.bin_options):
+            if b < 2 or self.n_cells % b:
+                raise ValueError(f"n_bins ({b}) must be >= 2 and divide n_cells "
+                                 f"({self.n_cells})")
         if not 0 < self.val_fraction < 0.5 or self.eval_every < 1 or self.patience < 1:
             raise ValueError(f"invalid NPEConfig {self}")
 
@@ -411,6 +420,22 @@ class NPE:
                            np.random.default_rng(cfg.seed))
         if len(bank) < 4 or val.all() or not val.any():
             raise ValueError(f"the NPE needs more simulations than {len(bank)}")
+        if cfg.bin_options:
+            fits = {b: NPE(replace(cfg, n_bins=b, bin_options=()))._fit(bank, val)
+                    for b in cfg.bin_options}
+            best = min(fits, key=lambda b: fits[b].info["best_val_nll"])
+            chosen = fits[best]
+            self.config, self.net = chosen.config, chosen.net
+            self.x_mean, self.x_std, self.val_curve = chosen.x_mean, chosen.x_std, chosen.val_curve
+            self.fitted = True
+            self.info = {**self.info, **chosen.info, "val_nll_by_bins": {
+                str(b): f.info["best_val_nll"] for b, f in fits.items()}}
+            return self
+        return self._fit(bank, val)
+
+    def _fit(self, bank: SimulationBank, val: np.ndarray) -> NPE:
+        """Train one head of ``config.n_bins`` bins, early-stopped on the ``val`` rows."""
+        cfg, tc = self.config, self.config.trunk
         g = seed_all(cfg.seed)
         self.net = build_mlp(tc, n_out=cfg.n_bins)
         Xtr = bank.X[~val]
@@ -448,7 +473,7 @@ class NPE:
         self.net.eval()
         self.fitted = True
         self.info = {**self.info, "n_train": int(n), "n_val": int(val.sum()),
-                     "best_step": int(best_step), "steps_run": int(step),
+                     "n_bins": cfg.n_bins, "best_step": int(best_step), "steps_run": int(step),
                      "best_val_nll": float(best)}
         return self
 

@@ -9,7 +9,8 @@ methods are designed for) and a test bank of simulations at omegas off the train
   simulations' nearest template-grid omegas, as the kernel posterior);
 * ``kernel``: IRL-TM kernel posterior (:class:`irl.posterior.KernelPosterior`);
 * ``dann``: IRL-DANN point estimate trained on the bank (no CNMP augmentation: CNMPs are per
-  grid omega, and a bank gives as many simulations as wanted);
+  grid omega, and a bank gives as many simulations as wanted), its weight decay chosen by
+  cross-validation on the fitted simulations (``RecoveryConfig.dann_weight_decays``);
 * ``npe``: the neural posterior estimator (:class:`irl.posterior.NPE`);
 * ``tm_time``, ``dann_time``, ``npe_time``: the same three given the rise's timing as well, the
   path with ``duration_weight * log(rise duration)`` appended (banks that record durations only;
@@ -38,7 +39,7 @@ import numpy as np
 from comtraj import SimulationBank, pairwise_similarity
 from comtraj.files import write_json_atomic, write_rows
 from irl.calibration import CalibrationResult, calibrate, check_coverage
-from irl.dann import DANN, DANNConfig
+from irl.dann import DANN, WEIGHT_DECAY_GRID, DANNConfig, weight_decay_by_cv
 from irl.data import holdout_mask
 from irl.posterior import NPE, KernelConfig, KernelPosterior, NPEConfig, nearest_node
 from irl.tm import TemplateMatcher, TMConfig
@@ -66,6 +67,9 @@ class RecoveryConfig:
     kernel: KernelConfig = field(default_factory=KernelConfig)
     dann: DANNConfig = field(default_factory=lambda: DANNConfig(n_steps=1500))
     npe: NPEConfig = field(default_factory=NPEConfig)
+    #: IRL-DANN's weight decay, chosen from these by 5-fold CV on the fitted simulations
+    #: (:func:`irl.dann.weight_decay_by_cv`; empty: ``dann.weight_decay`` as given)
+    dann_weight_decays: tuple[float, ...] = WEIGHT_DECAY_GRID
     #: scale of the appended log-duration: with IRL-TM's mean eq-15 distance, a 1 % longer
     #: rise then weighs as much as a shift of the whole path by 0.6 % of the rise (the neural
     #: methods standardise their inputs, so it does not matter to them)
@@ -254,10 +258,15 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
             estimates[m] = {"mean": tm.predict(t_.X)}
             fitted[m] = {"k": tm.k_, "templates": tm.template_omegas_, "cv_mse": tm.cv_mse_}
         else:
-            dn = DANN(replace(cfg.dann, n_points=f_.n_points, seed=cfg.seed))
-            dn.fit(f_.X, f_.omega)
+            dcfg, cv = replace(cfg.dann, n_points=f_.n_points, seed=cfg.seed), {}
+            if cfg.dann_weight_decays:
+                wd, mse = weight_decay_by_cv(f_.X, f_.omega, f_.group, dcfg,
+                                             cfg.dann_weight_decays)
+                dcfg, cv = replace(dcfg, weight_decay=wd), {"cv_mse_by_weight_decay": dict(
+                    zip(map(str, cfg.dann_weight_decays), mse))}
+            dn = DANN(dcfg).fit(f_.X, f_.omega)
             estimates[m] = {"mean": dn.predict(t_.X)}
-            fitted[m] = {"n_train": len(fit), "config": asdict(dn.config)}
+            fitted[m] = {"n_train": len(fit), "config": asdict(dn.config), **cv}
         wall[m] = time.perf_counter() - t0
     _, A = distinguishability(test.X, test.omega)
     return RecoveryResult(

@@ -129,6 +129,20 @@ def test_dann_learns_better_than_mean_and_round_trips(data, tmp_path):
     assert m2.config == m.config
 
 
+def test_dann_weight_decay_by_cv_regularises_a_small_noisy_bank():
+    from irl.dann import weight_decay_by_cv
+
+    rng = np.random.default_rng(0)
+    om = rng.random(80)  # 60 inputs of pure noise beside one that carries omega
+    X = np.c_[rng.normal(size=(80, 60)), om + rng.normal(0, 0.05, 80)]
+    cfg = DANNConfig(n_points=61, n_steps=300, hidden=32, seed=0)
+    wd, mse = weight_decay_by_cv(X, om, None, cfg, (0.0, 1e-2, 3e-2))
+    assert wd == (0.0, 1e-2, 3e-2)[int(np.argmin(mse))] and wd > 0
+    assert mse[0] > 1.3 * min(mse)  # the plain MLP fits the noise
+    with pytest.raises(ValueError, match="grid is empty"):
+        weight_decay_by_cv(X, om, None, cfg, ())
+
+
 def test_dann_is_seeded(data):
     kw = dict(n_steps=30, hidden=16, seed=4)
     a = DANN(DANNConfig(**kw)).fit(data).predict(data.X)

@@ -133,6 +133,25 @@ def test_npe_learns_is_calibrated_and_round_trips(banks, tmp_path):
         NPE.load(tmp_path / "nope.pt")
 
 
+def test_npe_chooses_its_bin_count_by_the_held_out_score(continuous_banks, tmp_path):
+    train, test = continuous_banks(90, 300)  # a small bank, as the optimal banks are
+    npe = NPE(npe_config(n_steps=1500, seed=0)).fit(train)
+    scores = npe.info["val_nll_by_bins"]
+    assert set(scores) == {"10", "20", "40"}
+    assert npe.config.n_bins == int(min(scores, key=scores.get)) == npe.info["n_bins"]
+    assert npe.config.bin_options == ()
+    # the chosen head is the fixed-count fit of that count, bit for bit
+    alone = NPE(npe_config(n_steps=1500, seed=0, n_bins=npe.config.n_bins, bin_options=())
+                ).fit(train)
+    np.testing.assert_array_equal(alone.posterior(test.X).mass, npe.posterior(test.X).mass)
+    fine = NPE(npe_config(n_steps=1500, seed=0, n_bins=40, bin_options=())).fit(train)
+    assert fine.info["best_val_nll"] == scores["40"]
+    again = NPE.load(npe.save(tmp_path / "npe.pt"))
+    np.testing.assert_array_equal(again.posterior(test.X[:5]).mass, npe.posterior(test.X[:5]).mass)
+    with pytest.raises(ValueError, match="n_bins \\(7\\)"):
+        npe_config(bin_options=(10, 7))
+
+
 def test_calibration_detects_calibrated_and_overconfident(tmp_path):
     rng = np.random.default_rng(3)
     om = rng.random(800)  # toy model: x = omega + N(0, 0.1), exact posterior on [0, 1]
