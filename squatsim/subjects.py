@@ -5,19 +5,19 @@ template dataset's policy for that omega (of a conditioned dataset: its conditio
 any omega), played on the subject's body, with the COM path
 resampled to the lab's rate (default 100 Hz) and Gaussian measurement noise added. The CSVs use
 the schema the IRL tools read, and ``truth.csv`` (subject, omega) lets a newcomer compare true and
-estimated omega.
+estimated omega; ``config.json`` records how they were made (player, task, lab).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from comtraj import ComTrajectory, load_dataset, observe, write_csv
-from comtraj.files import write_rows
+from comtraj.files import write_json_atomic, write_rows
 from squatsim.body import BodyModel
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 from squatsim.rollout import load_policy, run_episode
@@ -74,7 +74,8 @@ def simulate_subjects(
                           np.column_stack([episode.com_x, episode.com_y]))
 
     return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, attempts,
-                            source="simulated {name}")
+                            source="simulated {name}",
+                            player={"templates": str(templates), "env_kwargs": env_kwargs})
 
 
 def simulate_optimal_subjects(
@@ -107,7 +108,13 @@ def simulate_optimal_subjects(
             yield Attempt(rep.success, rep.termination_reason, rep.time, rep.com)
 
     return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, attempts,
-                            source="simulated {name} (optimal)", log=log)
+                            source="simulated {name} (optimal)", log=log, player={
+                                "solver": "optimal", "task": dict(WELL_POSED_TASK),
+                                "physics": dict(WELL_POSED_PHYSICS),
+                                "start_noise_rad": start_noise,
+                                "starts": "trial 1 the noise-free squat, the others perturbed "
+                                          "(squatsim.reference.perturbed_starts, seed + 1000 k "
+                                          "for subject k)"})
 
 
 @dataclass(frozen=True)
@@ -123,11 +130,15 @@ class Attempt:
 def _record_subjects(out: str | Path, subjects: tuple[DemoSubject, ...], trials: int,
                      rate_hz: float, noise_mm: float, seed: int,
                      attempts: Callable[[int, DemoSubject, BodyModel], Iterator[Attempt]],
-                     source: str, log=None) -> list[dict]:
+                     source: str, player: dict, log=None) -> list[dict]:
     """The lab: each subject's attempts until ``trials`` succeed, each success resampled to
-    ``rate_hz`` with Gaussian noise of ``noise_mm``; one CSV per subject and ``truth.csv``."""
+    ``rate_hz`` with Gaussian noise of ``noise_mm``; one CSV per subject, ``truth.csv`` and
+    ``config.json`` (``player``: who played the trials, the lab's settings and the seed)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "config.json", {
+        "player": player, "trials": trials, "rate_hz": rate_hz, "noise_mm": noise_mm,
+        "seed": seed, "subjects": [asdict(s) for s in subjects]})
     rng = np.random.default_rng(seed)
     summary = []
     for k, s in enumerate(subjects):

@@ -48,6 +48,13 @@ def test_the_lab_records_successes_until_it_has_the_trials(templates, tmp_path):
         truth = list(csv.DictReader(f))
     assert [(r["subject"], float(r["omega"])) for r in truth] == [("subject01", 0.2),
                                                                   ("subject02", 0.5)]
+    import json
+
+    config = json.loads((out / "config.json").read_text())  # how they were made, beside them
+    assert config["player"] == {"templates": str(templates), "env_kwargs": {}}
+    assert (config["trials"], config["rate_hz"], config["noise_mm"], config["seed"]) == (
+        3, 100.0, 2.0, 0)
+    assert [r["name"] for r in config["subjects"]] == ["subject01", "subject02"]
 
 
 def test_a_subject_without_a_policy_is_refused_before_anyone_is_recorded(templates, tmp_path):
