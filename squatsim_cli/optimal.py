@@ -65,9 +65,39 @@ def _bank_window(parser: argparse.ArgumentParser, args: argparse.Namespace
     return onset, RISE_END
 
 
-def _well_posed_task(feet: float | None) -> dict:
+def _add_body(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--body-height", type=float, default=None,
+                        help="stature (m; default the reference body's 1.75)")
+    parser.add_argument("--body-mass", type=float, default=None,
+                        help="mass (kg; default the reference body's 75)")
+    parser.add_argument("--sex", choices=("male", "female"), default="male")
+
+
+def _body(args: argparse.Namespace):
+    """The body of ``--body-height``, ``--body-mass`` and ``--sex`` (the reference body if none
+    is given); ``ValueError`` names the bad one."""
+    from squatsim.body import REFERENCE_BODY, REFERENCE_HEIGHT, REFERENCE_MASS, BodyModel
+
+    if (args.body_height, args.body_mass, args.sex) == (None, None, "male"):
+        return REFERENCE_BODY
+    return BodyModel.from_anthropometry(args.body_height or REFERENCE_HEIGHT,
+                                        args.body_mass or REFERENCE_MASS, args.sex)
+
+
+def _named_task(name: str):
+    """``(task dict, OptimalConfig)`` of ``--task``: the well-posed task or the thesis's (its
+    literal reward, eqs. 12-14, on the pinned joint)."""
+    from squatsim.optimal import OptimalConfig
+    from squatsim.task import THESIS_PHYSICS, THESIS_TASK, WELL_POSED_PHYSICS, WELL_POSED_TASK
+
+    if name == "thesis":
+        return dict(THESIS_TASK), OptimalConfig(**THESIS_PHYSICS)
+    return dict(WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
+
+
+def _well_posed_task(feet: float | None, body=None) -> dict:
     """The well-posed task's reward options; with ``feet``, the safety target at that many foot
-    lengths of the reference body (the body these commands solve), recorded in metres."""
+    lengths of ``body`` (default the reference body), recorded in metres."""
     from squatsim.body import REFERENCE_BODY
     from squatsim.task import WELL_POSED_TASK
 
@@ -76,7 +106,7 @@ def _well_posed_task(feet: float | None) -> dict:
     if not 0.0 <= feet <= 4.0:
         raise ValueError(f"--safe-com-x: must be in [0, 4] foot lengths, got {feet}")
     task = {k: v for k, v in WELL_POSED_TASK.items() if k != "safe_com_x_feet"}
-    return {**task, "safe_com_x": round(feet * REFERENCE_BODY.foot_length, 6)}
+    return {**task, "safe_com_x": round(feet * (body or REFERENCE_BODY).foot_length, 6)}
 
 
 def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
@@ -87,9 +117,7 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     parser.add_argument("--trials", type=int, default=3, help="start poses per omega")
     parser.add_argument("--start-noise", type=float, default=0.03,
                         help="uniform noise on the start angles of trials 2.. (rad)")
-    parser.add_argument("--body-height", type=float, default=None, help="stature (m)")
-    parser.add_argument("--body-mass", type=float, default=None, help="mass (kg)")
-    parser.add_argument("--sex", choices=("male", "female"), default="male")
+    _add_body(parser)
     parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed",
                         help="the well-posed task (the env's default, docs/deviations.md "
                              "S14-S17) or the thesis's literal reward and pinned joint")
@@ -101,22 +129,14 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     if not 0.0 <= args.start_noise <= 0.2:
         parser.error(f"--start-noise must be in [0, 0.2] rad, got {args.start_noise}")
 
-    from squatsim.body import REFERENCE_BODY, REFERENCE_HEIGHT, REFERENCE_MASS, BodyModel
-    from squatsim.optimal import OptimalConfig
     from squatsim.reference import GRID, write_optimal_templates
-    from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK
 
     try:
-        body = REFERENCE_BODY if (args.body_height, args.body_mass, args.sex) == (
-            None, None, "male") else BodyModel.from_anthropometry(
-            args.body_height or REFERENCE_HEIGHT, args.body_mass or REFERENCE_MASS, args.sex)
+        body = _body(args)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    if args.task == "thesis":
-        task, config = {}, OptimalConfig(support="thesis", backward_push=False)
-    else:
-        task, config = dict(WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
+    task, config = _named_task(args.task)
     try:
         out = write_optimal_templates(args.out, args.omegas or GRID, body=body,
                                       trials=args.trials, start_noise=args.start_noise,
@@ -163,6 +183,7 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
     parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
     parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
+    _add_body(parser)
     _add_safe_com_x(parser)
     _add_bank_file(parser)
     options.add_out(parser, required=True)
@@ -174,8 +195,9 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     from squatsim.reference import bank_from_solutions, solution_files, solve_bank
 
     try:
-        solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise,
-                   task=_well_posed_task(args.safe_com_x), shard=args.shard[0],
+        body = _body(args)
+        solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise, body=body,
+                   task=_well_posed_task(args.safe_com_x, body), shard=args.shard[0],
                    shards=args.shard[1])
         done = len(solution_files(args.out, args.n))
         if done < args.n:
@@ -270,7 +292,6 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     except ValueError as err:
         parser.error(str(err))
     from comtraj.dataset import atomic_file
-    from squatsim.optimal import OptimalConfig
     from squatsim.reference import lean_study, tradeoff_study
 
     if args.lean_caps is not None:
@@ -286,9 +307,8 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         return 0
 
     if args.task == "thesis":
-        from squatsim.task import THESIS_PHYSICS, THESIS_TASK
-
-        result = tradeoff_study(task=THESIS_TASK, config=OptimalConfig(**THESIS_PHYSICS))
+        thesis_task, thesis_config = _named_task("thesis")
+        result = tradeoff_study(task=thesis_task, config=thesis_config)
     else:
         result = tradeoff_study(task=task)
     args.out.mkdir(parents=True, exist_ok=True)

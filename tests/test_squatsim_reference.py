@@ -184,6 +184,40 @@ def test_merge_banks_refuses_banks_of_other_draws(tmp_path):
     assert not (tmp_path / "best").exists()
 
 
+@pytest.mark.parametrize("name", ["thesis", "well-posed"])
+def test_optimal_templates_solve_the_named_task(tmp_path, monkeypatch, name):
+    import squatsim.reference as reference
+    from squatsim.task import TASKS, TaskConfig
+    from squatsim_cli.optimal import templates
+
+    seen = {}
+    monkeypatch.setattr(reference, "write_optimal_templates",
+                        lambda out, omegas, **kw: seen.update(kw) or out)
+    assert templates(["--omegas", "0.5", "--task", name, "--out", str(tmp_path / "t")]) == 0
+    expected = TASKS[name]
+    task = TaskConfig(**seen["task"])
+    assert (task.reward, task.height_weight, task.effort_power) == (
+        expected["reward"], expected["height_weight"], expected["effort_power"])
+    assert (seen["config"].support, seen["config"].backward_push) == (
+        expected["support"], expected["backward_push"])
+
+
+def test_optimal_bank_solves_the_given_body_with_its_own_safety_target(tmp_path, monkeypatch):
+    import squatsim.reference as reference
+    from squatsim.task import SquatTask, TaskConfig
+    from squatsim_cli.optimal import bank
+
+    seen = {}
+    monkeypatch.setattr(reference, "solve_bank", lambda out, n, **kw: seen.update(kw))
+    assert bank(["--n", "2", "--body-height", "1.64", "--body-mass", "58", "--sex", "female",
+                 "--safe-com-x", "1.5", "--out", str(tmp_path / "b")]) == 0
+    body = seen["body"]
+    assert (body.height, body.mass, body.sex) == (1.64, 58.0, "female")
+    target = SquatTask(TaskConfig(**seen["task"]), body).safe_com_x
+    assert target == pytest.approx(1.5 * body.foot_length, abs=1e-6)
+    assert bank(["--n", "2", "--body-height", "-1", "--out", str(tmp_path / "c")]) == 2
+
+
 def test_safe_com_x_option_is_in_foot_lengths_and_checked(tmp_path):
     from squatsim.task import WELL_POSED_TASK
     from squatsim_cli.optimal import _well_posed_task
