@@ -91,6 +91,9 @@ class RecoveryConfig:
 
 PRESETS: dict[str, RecoveryConfig] = {
     "fast": RecoveryConfig(),
+    # the fast preset without the choices made for small banks: IRL-DANN unregularised, the
+    # NPE's head always 40 bins (to measure what those choices do, side by side)
+    "plain": RecoveryConfig(dann_weight_decays=(), npe=NPEConfig(bin_options=())),
     "smoke": RecoveryConfig(
         n_sbc_samples=19,
         dann=DANNConfig(n_steps=150, hidden=32),
