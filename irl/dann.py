@@ -26,9 +26,9 @@ from irl._torch import load_standardised_model, save_model, seed_all, to_tensor
 from irl.data import as_bank, group_folds
 
 MODEL_FORMAT = "irl-dann"
+MODEL_VERSION = 1
 #: weight decays :func:`weight_decay_by_cv` chooses from where IRL-DANN is fitted on a bank
 WEIGHT_DECAY_GRID = (0.0, 1e-3, 1e-2, 3e-2)
-MODEL_VERSION = 1
 
 
 @dataclass(frozen=True)

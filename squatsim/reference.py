@@ -283,8 +283,6 @@ def solution_files(out: str | Path, n: int | None = None) -> list[Path]:
                   if n is None or (f.stem.isdigit() and int(f.stem) < n))
 
 
-
-
 def merge_banks(sources: list[str | Path], out: str | Path) -> Path:
     """The best solution of each draw over banks of the same draws (``solve_bank`` with the
     same seed, start noise, body and task, solved by different searches): a multi-start solve
