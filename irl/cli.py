@@ -189,8 +189,10 @@ def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) ->
     p.add_argument("--preset", choices=sorted(PRESETS), default="fast",
                    help="training budgets (smoke: seconds, for tests; plain: fast without "
                         "IRL-DANN's weight decay and the NPE's choice of bins)")
-    p.add_argument("--methods", default="tm,kernel,dann,npe,tm_time,dann_time,npe_time",
-                   help="comma list of tm, kernel, dann, npe and tm_time, dann_time, npe_time "
+    p.add_argument("--methods",
+                   default="tm,kernel,dann,npe,tm_time,kernel_time,dann_time,npe_time",
+                   help="comma list of tm, kernel, dann, npe and tm_time, kernel_time, "
+                        "dann_time, npe_time "
                         "(the same given the rise duration too; skipped for banks without "
                         "durations)")
     p.add_argument("--holdout", type=float, default=0.2,

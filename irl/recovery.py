@@ -12,8 +12,9 @@ methods are designed for) and a test bank of simulations at omegas off the train
   grid omega, and a bank gives as many simulations as wanted), its weight decay chosen by
   cross-validation on the fitted simulations (``RecoveryConfig.dann_weight_decays``);
 * ``npe``: the neural posterior estimator (:class:`irl.posterior.NPE`);
-* ``tm_time``, ``dann_time``, ``npe_time``: the same three given the rise's timing as well, the
-  path with ``duration_weight * log(rise duration)`` appended (banks that record durations only;
+* ``tm_time``, ``kernel_time``, ``dann_time``, ``npe_time``: the same given the rise's timing
+  as well, the path with ``duration_weight * log(rise duration)`` appended (banks that record
+  durations only;
   the duration is measured by :func:`comtraj.rise_duration`, the rule used for recorded data).
 
 On the test bank: estimate (posterior mean for posterior methods) vs truth, R^2, bias, RMSE,
@@ -46,10 +47,11 @@ from irl.tm import TemplateMatcher, TMConfig
 
 METHODS = {"tm": "IRL-TM", "kernel": "IRL-TM kernel posterior", "dann": "IRL-DANN",
            "npe": "NPE", "tm_time": "IRL-TM (path + duration)",
+           "kernel_time": "IRL-TM kernel posterior (path + duration)",
            "dann_time": "IRL-DANN (path + duration)", "npe_time": "NPE (path + duration)"}
-POSTERIOR_METHODS = ("kernel", "npe", "npe_time")
+POSTERIOR_METHODS = ("kernel", "npe", "kernel_time", "npe_time")
 # beyond the thesis: the methods also given log(rise duration), when both banks record durations
-NEEDS_DURATION = ("tm_time", "dann_time", "npe_time")
+NEEDS_DURATION = ("tm_time", "kernel_time", "dann_time", "npe_time")
 SYNTHETIC_BANNER = "*** SYNTHETIC banks (irl.synthetic): results demonstrate the code only ***"
 
 
@@ -96,6 +98,7 @@ PRESETS: dict[str, RecoveryConfig] = {
     "plain": RecoveryConfig(dann_weight_decays=(), npe=NPEConfig(bin_options=())),
     "smoke": RecoveryConfig(
         n_sbc_samples=19,
+        dann_weight_decays=(0.0, 1e-2),
         dann=DANNConfig(n_steps=150, hidden=32),
         npe=NPEConfig(trunk=DANNConfig(n_steps=300, hidden=32), eval_every=25, patience=4),
     ),
@@ -239,7 +242,7 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
         f_, h_, t_ = ((b.with_duration_feature(cfg.duration_weight) for b in (fit, hold, test))
                       if m in NEEDS_DURATION else (fit, hold, test))
         if m in POSTERIOR_METHODS:
-            if m == "kernel":
+            if m in ("kernel", "kernel_time"):
                 est = KernelPosterior(replace(cfg.kernel, seed=cfg.seed)).fit(f_)
                 fitted[m] = est.info()
             else:

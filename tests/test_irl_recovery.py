@@ -77,17 +77,20 @@ def test_the_duration_feature_recovers_omega_that_the_path_does_not_carry(tmp_pa
 
     train = bank(rng.uniform(0, 1, 1500))
     test = bank(np.repeat([0.1, 0.5, 0.9], 30))
-    cfg = replace(PRESETS["smoke"], methods=("tm", "dann", "npe", "tm_time", "dann_time",
-                                             "npe_time"), dann=DANNConfig(n_steps=800, hidden=32))
-    res = run_recovery(train, test, cfg).summary()
-    for method in ("tm", "dann", "npe"):
+    cfg = replace(PRESETS["smoke"], methods=("tm", "kernel", "dann", "npe", "tm_time",
+                                             "kernel_time", "dann_time", "npe_time"),
+                  dann=DANNConfig(n_steps=800, hidden=32), dann_weight_decays=())
+    result = run_recovery(train, test, cfg)
+    res = result.summary()
+    for method in ("tm", "kernel", "dann", "npe"):
         assert res[f"{method}_time"]["r2"] > 0.8 and res[method]["r2"] < 0.3, method
+    assert {"kernel_time", "npe_time"} <= set(result.calibration)
     saved = load_bank(train.save(tmp_path / "b.npz"))
     np.testing.assert_array_equal(saved.duration, train.duration)
     assert train.with_duration_feature().n_points == 61
     plain = run_recovery(synthetic_bank(rng.uniform(0, 1, 300), seed=1),
                          synthetic_bank(np.repeat([0.2, 0.8], 10), seed=2), cfg)
-    assert list(plain.estimates) == ["tm", "dann", "npe"]
+    assert list(plain.estimates) == ["tm", "kernel", "dann", "npe"]
 
 
 def test_recovery_on_subject_csvs_with_known_omegas(tmp_path, capsys, continuous_banks):
