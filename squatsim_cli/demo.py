@@ -18,7 +18,7 @@ The main job on small defaults: the whole chain from templates to omega estimate
 
 1. templates: the cached set in data/templates-optimal, the reference optimal-control solver's
    rises in the well-posed task at omega 0, 0.1, ..., 1 from 3 start poses each (or --templates
-   DIR, or --fresh to solve them now, about 20 min on one core; --fresh --ppo trains the quick
+   DIR, or --fresh to solve them now, about 36 min on one core; --fresh --ppo trains the quick
    PPO preset instead, about 30 min on 2 cores, which does not yet learn the well-posed task);
 2. IRL-TM and IRL-DANN on them (fast preset), with figures and metrics.json;
 3. omega estimates for the demo subjects (data/demo-subjects: simulated people at known omegas,
