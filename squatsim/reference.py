@@ -103,12 +103,8 @@ def write_optimal_templates(
     }))
     manifest = out / "manifest.json"
     if manifest.exists():  # a resumed dataset must be the one it was begun as
-        begun = json.loads(manifest.read_text()).get("config", {})
-        for key, value in record.items():
-            if begun.get(key) != value:
-                raise ValueError(f"{manifest}: field 'config.{key}' is {begun.get(key)!r}, not "
-                                 f"{value!r}: the dataset was begun with other settings "
-                                 f"(resume it with those, or give another --out)")
+        _refuse_other_settings(manifest, json.loads(manifest.read_text()).get("config", {}),
+                               record, tuple(record), "config.")
     else:
         write_manifest(out, record)
     solver = AnchoredSolver(body, TaskConfig(**task), config, anchors, log=log,
@@ -195,6 +191,17 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
             "task": task, "optimal": asdict(config)}
 
 
+def _refuse_other_settings(path: Path, recorded: dict, wanted: dict, keys: tuple[str, ...],
+                           prefix: str = "") -> None:
+    """``ValueError`` naming ``path`` and the first of ``keys`` whose recorded value is not the
+    one a resumed run would use: a folder is resumed only with the settings it was begun with."""
+    for key in keys:
+        if recorded.get(key) != wanted[key]:
+            raise ValueError(f"{path}: field '{prefix}{key}' is {recorded.get(key)!r}, not "
+                             f"{wanted[key]!r}: it was begun with other settings (resume it "
+                             f"with those, or give another --out)")
+
+
 def _starts_record(anchors: tuple[float, ...]) -> str:
     """How each solve was started, for the config a dataset or bank records."""
     return (f"two per rise, the better kept: the rise solved before it (warm chain, bank rises "
@@ -240,11 +247,7 @@ def solve_bank(out: str | Path, n: int, *, seed: int = 0, body: BodyModel = REFE
         "optimal": asdict(config), "starts": _starts_record(anchor_omegas)}))
     if config_path.exists():  # a resumed bank keeps the settings it was begun with, and grows
         record = json.loads(config_path.read_text())
-        for key in (*_DRAW_FIELDS, "optimal", "starts"):
-            if record.get(key) != begun[key]:
-                raise ValueError(f"{config_path}: field {key!r} is {record.get(key)!r}, not "
-                                 f"{begun[key]!r}: the bank was begun with other settings "
-                                 f"(resume it with those, or give another --out)")
+        _refuse_other_settings(config_path, record, begun, (*_DRAW_FIELDS, "optimal", "starts"))
         if n > record.get("n", 0):
             config_path.write_text(json.dumps({**record, "n": n}, indent=1))
     else:
