@@ -377,9 +377,10 @@ class NPEConfig:
         if isinstance(self.trunk, dict):
             object.__setattr__(self, "trunk", DANNConfig(**self.trunk))
         object.__setattr__(self, "bin_options", tuple(int(b) for b in self.bin_options))
-        for b in (self.n_bins, *self.bin_options):
+        for name, b in [("n_bins", self.n_bins)] + [("bin_options", b) for b in self.bin_options]:
             if b < 2 or self.n_cells % b:
-                raise ValueError(f"n_bins ({b}) must be >= 2 and divide n_cells "
+                where = "" if name == "n_bins" else "bin_options: "
+                raise ValueError(f"{where}n_bins ({b}) must be >= 2 and divide n_cells "
                                  f"({self.n_cells})")
         if not 0 < self.val_fraction < 0.5 or self.eval_every < 1 or self.patience < 1:
             raise ValueError(f"invalid NPEConfig {self}")
