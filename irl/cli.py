@@ -195,8 +195,13 @@ def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) ->
                         "dann_time, npe_time "
                         "(the same given the rise duration too; skipped for banks without "
                         "durations)")
+    p.add_argument("--calibration-folds", type=int, default=None,
+                   help="folds of the cross-fitted calibration on the whole training bank "
+                        "(default 5; plain preset 0); 0: calibrate on the --holdout share, "
+                        "fitting on the rest")
     p.add_argument("--holdout", type=float, default=0.2,
-                   help="share of the training bank held out for calibration")
+                   help="with --calibration-folds 0: share of the training bank held out for "
+                        "calibration")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-train", type=int, default=3000,
                    help="--synthetic: training simulations, omega ~ U(0, 1)")
@@ -211,7 +216,9 @@ def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) ->
             a.test_bank is not None and a.test_subjects is not None):
         p.error("give --train-bank and --test-bank (or --test-subjects), or --synthetic")
     try:
-        cfg = replace(PRESETS[a.preset], seed=a.seed, holdout=a.holdout,
+        preset = PRESETS[a.preset]
+        folds = preset.calibration_folds if a.calibration_folds is None else a.calibration_folds
+        cfg = replace(preset, seed=a.seed, holdout=a.holdout, calibration_folds=folds,
                       methods=tuple(m.strip() for m in a.methods.split(",") if m.strip()))
         if a.synthetic:
             test_om = np.repeat([float(w) for w in a.test_omegas.split(",")], a.n_per_omega)

@@ -2,8 +2,9 @@
 
 Inputs: a training bank (any omegas; a continuous bank, omega ~ U(0, 1), is what the posterior
 methods are designed for) and a test bank of simulations at omegas off the training grid (e.g.
-0.05, 0.15, ..., 0.95, several trajectories each). A share ``holdout`` of the training bank
-(whole groups) is set aside; every method is fitted once on the rest:
+0.05, 0.15, ..., 0.95, several trajectories each). Every method is fitted once on the whole
+training bank (or, with ``calibration_folds=0``, on the bank less a held-out share ``holdout``
+of whole groups):
 
 * ``tm``: IRL-TM point estimate (:class:`irl.tm.TemplateMatcher`; templates and ``k`` from the
   simulations' nearest template-grid omegas, as the kernel posterior);
@@ -23,10 +24,13 @@ omega vs the estimate rounded to the nearest test omega. The method-free identif
 for every pair of test omegas, the leave-one-out 1-nearest-neighbour (eq-15) accuracy of telling
 their trajectories apart (0.5 = indistinguishable, 1 = always told apart).
 
-Calibration (:mod:`irl.calibration`) runs on the held-out training simulations, whose omegas come
-from the training prior, not on the test bank (fixed omegas are not draws from the prior, so SBC
-does not apply there; per-omega test coverage is reported instead). It is skipped, with a note,
-when the training bank is a grid (at most ``KernelConfig.max_nodes`` distinct omegas).
+Calibration (:mod:`irl.calibration`) runs on training simulations, whose omegas come from the
+training prior, not on the test bank (fixed omegas are not draws from the prior, so SBC does not
+apply there; per-omega test coverage is reported instead): by default on every one of them,
+cross-fitted (``calibration_folds`` folds of whole groups; each fold's posteriors from the
+method fitted on the other folds), so that a coverage is judged on the whole bank rather than
+on a fifth of it; with ``calibration_folds=0`` on the held-out share. It is skipped, with a
+note, when the training bank is a grid (at most ``KernelConfig.max_nodes`` distinct omegas).
 """
 
 from __future__ import annotations
@@ -41,8 +45,15 @@ from comtraj import SimulationBank, pairwise_similarity
 from comtraj.files import write_json_atomic, write_rows
 from irl.calibration import CalibrationResult, calibrate, check_coverage
 from irl.dann import DANN, WEIGHT_DECAY_GRID, DANNConfig, weight_decay_by_cv
-from irl.data import holdout_mask
-from irl.posterior import NPE, KernelConfig, KernelPosterior, NPEConfig, nearest_node
+from irl.data import group_folds, holdout_mask
+from irl.posterior import (
+    NPE,
+    KernelConfig,
+    KernelPosterior,
+    NPEConfig,
+    OmegaPosterior,
+    nearest_node,
+)
 from irl.tm import TemplateMatcher, TMConfig
 
 METHODS = {"tm": "IRL-TM", "kernel": "IRL-TM kernel posterior", "dann": "IRL-DANN",
@@ -60,6 +71,9 @@ class RecoveryConfig:
     """Settings of the recovery study (estimator configs, held-out share, seeds)."""
 
     methods: tuple[str, ...] = tuple(METHODS)
+    #: folds of the cross-fitted calibration (every method then fitted on the whole training
+    #: bank); 0: calibrate on a held-out share ``holdout``, fitting on the rest
+    calibration_folds: int = 5
     holdout: float = 0.2
     level: float = 0.9
     n_sbc_samples: int = 99
@@ -83,6 +97,9 @@ class RecoveryConfig:
             raise ValueError(f"unknown methods {bad}; choose from {sorted(METHODS)}")
         if not 0 < self.holdout < 0.5 or not 0 < self.level < 1:
             raise ValueError(f"invalid RecoveryConfig {self}")
+        if self.calibration_folds == 1 or self.calibration_folds < 0:
+            raise ValueError(f"calibration_folds must be 0 or >= 2, got "
+                             f"{self.calibration_folds}")
         if self.n_sbc_samples < 9 or (self.n_sbc_samples + 1) % 10:
             raise ValueError(f"n_sbc_samples + 1 must be a positive multiple of 10 (10 rank "
                              f"bins), got {self.n_sbc_samples}")
@@ -94,8 +111,10 @@ class RecoveryConfig:
 PRESETS: dict[str, RecoveryConfig] = {
     "fast": RecoveryConfig(),
     # the fast preset without the choices made for small banks: IRL-DANN unregularised, the
-    # NPE's head always 40 bins (to measure what those choices do, side by side)
-    "plain": RecoveryConfig(dann_weight_decays=(), npe=NPEConfig(bin_options=())),
+    # NPE's head always 40 bins, calibration on a held-out fifth that is not fitted (to
+    # measure what those choices do, side by side)
+    "plain": RecoveryConfig(dann_weight_decays=(), npe=NPEConfig(bin_options=()),
+                            calibration_folds=0),
     "smoke": RecoveryConfig(
         n_sbc_samples=19,
         dann_weight_decays=(0.0, 1e-2),
@@ -133,7 +152,8 @@ class RecoveryResult:
         out = {}
         for m, e in self.estimates.items():
             err = e["mean"] - t
-            r2 = 1 - np.sum(err**2) / np.sum((t - t.mean()) ** 2)
+            spread = np.sum((t - t.mean()) ** 2)  # zero for one subject: R^2 undefined
+            r2 = 1 - np.sum(err**2) / spread if spread > 0 else float("nan")
             row = {"name": METHODS[m], "r2": float(r2),
                    "bias": float(err.mean()), "rmse": float(np.sqrt(np.mean(err**2))),
                    "mean_width90": float("nan"), "test_coverage90": float("nan"),
@@ -183,7 +203,9 @@ class RecoveryResult:
             "synthetic": self.synthetic, "config": self.config.to_dict(),
             "n_fit": self.n_fit, "n_holdout": self.n_holdout, "n_test": int(self.test_omega.size),
             "test_omegas": self.omegas, "summary": self.summary(), "per_omega": self.per_omega(),
-            "calibration_on": "held-out share of the training bank" if self.calibration else None,
+            "calibration_on": None if not self.calibration else (
+                f"every training simulation, {self.config.calibration_folds}-fold cross-fitted"
+                if self.config.calibration_folds else "held-out share of the training bank"),
             "calibration_note": self.calibration_note,
             "calibration": {m: c.to_dict() for m, c in self.calibration.items()},
             "confusion": {m: self.confusion(m) for m in self.estimates},
@@ -223,8 +245,14 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
     if train.n_points != test.n_points:
         raise ValueError(f"banks differ in n_points: train {train.n_points}, test "
                          f"{test.n_points}")
-    held = holdout_mask(train.omega, train.group, cfg.holdout, np.random.default_rng(cfg.seed))
-    fit, hold = train.take(~held), train.take(held)
+    if cfg.calibration_folds:  # fitted on all, calibrated on all, cross-fitted
+        fold = group_folds(train.omega, train.group, cfg.calibration_folds,
+                           np.random.default_rng(cfg.seed))
+        fit = hold = train
+    else:
+        held = holdout_mask(train.omega, train.group, cfg.holdout,
+                            np.random.default_rng(cfg.seed))
+        fit, hold = train.take(~held), train.take(held)
     grid = is_grid_bank(train, cfg.kernel.max_nodes)
     note = ("training bank omegas lie on a grid (a discrete prior): SBC and coverage need "
             "held-out omegas from a continuous prior; calibration skipped" if grid else "")
@@ -242,19 +270,23 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
         f_, h_, t_ = ((b.with_duration_feature(cfg.duration_weight) for b in (fit, hold, test))
                       if m in NEEDS_DURATION else (fit, hold, test))
         if m in POSTERIOR_METHODS:
-            if m in ("kernel", "kernel_time"):
-                est = KernelPosterior(replace(cfg.kernel, seed=cfg.seed)).fit(f_)
-                fitted[m] = est.info()
-            else:
-                npe_cfg = replace(cfg.npe, seed=cfg.seed,
-                                  trunk=replace(cfg.npe.trunk, n_points=f_.n_points))
-                est = NPE(npe_cfg).fit(f_)
-                fitted[m] = dict(est.info)
+            def estimator(m=m, n_points=f_.n_points):
+                if m in ("kernel", "kernel_time"):
+                    return KernelPosterior(replace(cfg.kernel, seed=cfg.seed))
+                return NPE(replace(cfg.npe, seed=cfg.seed,
+                                   trunk=replace(cfg.npe.trunk, n_points=n_points)))
+
+            est = estimator().fit(f_)
+            fitted[m] = est.info() if isinstance(est, KernelPosterior) else dict(est.info)
             post = est.posterior(t_.X)
             lo, hi = post.interval(cfg.level)
             estimates[m] = {"mean": post.mean, "map": post.map, "lo": lo, "hi": hi}
             if not grid:
-                calib[m] = calibrate(est.posterior(h_.X), hold.omega, method=METHODS[m],
+                if cfg.calibration_folds:
+                    held_post = _cross_fitted(estimator, f_, fold)
+                else:
+                    held_post = est.posterior(h_.X)
+                calib[m] = calibrate(held_post, hold.omega, method=METHODS[m],
                                      n_samples=cfg.n_sbc_samples, tol=cfg.tol,
                                      rng=np.random.default_rng(cfg.seed + 1))
         elif m in ("tm", "tm_time"):
@@ -280,11 +312,25 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
         train.synthetic or test.synthetic, {"train": train.meta, "test": test.meta}, wall, A)
 
 
+def _cross_fitted(estimator, bank: SimulationBank, fold: np.ndarray) -> OmegaPosterior:
+    """Each simulation's posterior from ``estimator()`` fitted on the folds without it."""
+    mass = None
+    for k in np.unique(fold):
+        out = fold == k
+        post = estimator().fit(bank.take(~out)).posterior(bank.X[out])
+        mass = np.zeros((len(bank), post.mass.shape[1])) if mass is None else mass
+        mass[out] = post.mass
+    return OmegaPosterior(mass)
+
+
 def summary_table(result: RecoveryResult) -> str:
     """The printed summary: one line per method."""
     lines = [SYNTHETIC_BANNER] if result.synthetic else []
-    lines += [f"training simulations: {result.n_fit} fitted, {result.n_holdout} held out for "
-              f"calibration; test: {result.test_omega.size} at omegas "
+    k = result.config.calibration_folds
+    calibrated = (f"all calibrated, {k}-fold cross-fitted" if k else
+                  f"{result.n_holdout} held out for calibration")
+    lines += [f"training simulations: {result.n_fit} fitted, {calibrated}; test: "
+              f"{result.test_omega.size} at omegas "
               + ", ".join(f"{w:g}" for w in result.omegas), "",
               f"{'method':<26}{'R^2':>7}{'bias':>8}{'RMSE':>7}{'width90':>9}{'cov50':>7}"
               f"{'cov90':>7}{'test cov90':>11}"]
@@ -293,12 +339,12 @@ def summary_table(result: RecoveryResult) -> str:
         return "-" if v is None or np.isnan(v) else format(v, spec)
 
     for r in result.summary().values():
-        lines.append(f"{r['name']:<26}{r['r2']:>7.3f}{r['bias']:>+8.3f}{r['rmse']:>7.3f}"
+        lines.append(f"{r['name']:<26}{f(r['r2'], '.3f'):>7}{r['bias']:>+8.3f}{r['rmse']:>7.3f}"
                      f"{f(r['mean_width90'], '.3f'):>9}{f(r['coverage50'], '.3f'):>7}"
                      f"{f(r['coverage90'], '.3f'):>7}{f(r['test_coverage90'], '.3f'):>11}")
     lines.append("")
-    lines.append("cov50/cov90: coverage of the central 50/90 % intervals on held-out training "
-                 "simulations (prior draws); test cov90: on the test bank")
+    lines.append("cov50/cov90: coverage of the central 50/90 % intervals on training simulations "
+                 "(prior draws) their posterior was not fitted on; test cov90: on the test bank")
     if result.calibration_note:
         lines.append("note: " + result.calibration_note)
     for m, c in result.calibration.items():

@@ -11,7 +11,8 @@ constraints. So :func:`replay` of a solution in the real simulator reproduces it
 the env's return equals the solver's objective.
 
 The number of steps is an integer, so the final time is found by a search over it: each
-candidate is solved warm-started from its neighbour and the best return wins. The solver keeps
+candidate is solved warm-started from its neighbour, a parabola through a bracket of step counts
+jumps close to the best one, and the best return wins. The solver keeps
 small margins inside the support, friction, load and joint-range limits (``OptimalConfig``), so
 that the simulator's own clipping of the MTP torque never acts on a solution.
 """
@@ -59,8 +60,12 @@ class OptimalConfig:
     #: a what-if bound on the COM's lean ahead of the MTP after every step (m; None: none),
     #: for measuring what the lean is worth (docs/results.md), not a rule of the task
     max_com_x: float | None = None
-    #: the step-count search re-seeds already tried step counts from each new best (O2);
-    #: False is the search that tries each step count once (the benchmark's baseline)
+    #: how the number of steps is found (O2): "parabola" brackets the best step count, jumps
+    #: to the vertex of the parabola through the bracket and walks on in strides of 1;
+    #: "pattern" is the pattern search in strides of 8, 4, 2, 1 (the benchmark's baseline)
+    search: str = "parabola"
+    #: the search re-seeds already tried step counts from each new best (O2); False tries each
+    #: step count once
     reseed: bool = True
     tol: float = 1e-6
     max_iter: int = 600
@@ -68,6 +73,9 @@ class OptimalConfig:
     def __post_init__(self) -> None:
         if self.support not in ("foot", "thesis"):
             raise ValueError(f"optimal: support must be 'foot' or 'thesis', got {self.support!r}")
+        if self.search not in ("parabola", "pattern"):
+            raise ValueError(f"optimal: search must be 'parabola' or 'pattern', got "
+                             f"{self.search!r}")
         if not 10 <= self.initial_steps <= 1000:
             raise ValueError(f"optimal: initial_steps must be in [10, 1000], got "
                              f"{self.initial_steps}")
@@ -155,12 +163,15 @@ class OptimalSolver:
             return self._solve_steps(k, float(omega), x0, seed)
 
         best = attempt(steps, guess)
-        # pattern search on the step count: coarse strides from a cold start, strides of 2 and 1
-        # when a neighbouring solution (another omega or start) already put it close. Each new
-        # best seeds its neighbours again, those already tried included: at one step count a
-        # seed from another omega can land on a worse local optimum than a seed from the next
-        # step count (docs/deviations.md O2)
-        for stride in ((8, 4, 2, 1) if guess is None else (2, 1)):
+        if self.config.search == "parabola":
+            best = self._bracket(best, 8 if guess is None else 1, attempt, max_steps)
+            strides = (1,)
+        else:
+            strides = (8, 4, 2, 1) if guess is None else (2, 1)
+        # pattern search on the step count: each new best seeds its neighbours again, those
+        # already tried included: at one step count a seed from another omega can land on a
+        # worse local optimum than a seed from the next step count (docs/deviations.md O2)
+        for stride in strides:
             improved = True
             while improved:
                 improved = False
@@ -171,6 +182,41 @@ class OptimalSolver:
                             best, improved, generation = cand, True, generation + 1
                             break
         self.last = best if best.converged else self.last
+        return best
+
+    @staticmethod
+    def _bracket(best: OptimalSolution, h: int, attempt, max_steps: int) -> OptimalSolution:
+        """The return is smooth in the step count near its best: probe ``h`` steps to each
+        side of the best so far, doubling the stride (up to 8) while the best moves the same way
+        (far probes from a poor seed fail to converge), until
+        the best has a tried step count on both sides; then try the vertex of the parabola
+        through it and those two neighbours."""
+        found = {best.steps: best}
+        stride = {-1: h, 1: h}
+        while True:
+            b = best.steps
+            open_sides = [d for d in (-1, 1) if not any((k - b) * d > 0 for k in found)
+                          and 10 <= b + d * stride[d] <= max_steps]
+            if not open_sides:
+                break
+            for d in open_sides:
+                cand = found[b + d * stride[d]] = attempt(b + d * stride[d], best)
+                if _better(cand, best):
+                    best, stride[d] = cand, min(2 * stride[d], max(h, 8))
+                    break
+        b = best.steps
+        left = [k for k in found if k < b]
+        right = [k for k in found if k > b]
+        if left and right and best.converged:
+            x = np.array([max(left), b, min(right)], dtype=float)
+            y = np.array([found[int(k)].predicted_return for k in x])
+            # vertex of the parabola through three unequally spaced points
+            num = (x[1] - x[0]) ** 2 * (y[1] - y[2]) - (x[1] - x[2]) ** 2 * (y[1] - y[0])
+            den = (x[1] - x[0]) * (y[1] - y[2]) - (x[1] - x[2]) * (y[1] - y[0])
+            k = int(round(x[1] - 0.5 * num / den)) if den != 0 else b
+            if k not in found and 10 <= k <= max_steps:
+                cand = attempt(k, best)
+                best = cand if _better(cand, best) else best
         return best
 
     def _solve_steps(self, steps: int, omega: float, x0: np.ndarray,

@@ -194,7 +194,11 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
 def _refuse_other_settings(path: Path, recorded: dict, wanted: dict, keys: tuple[str, ...],
                            prefix: str = "") -> None:
     """``ValueError`` naming ``path`` and the first of ``keys`` whose recorded value is not the
-    one a resumed run would use: a folder is resumed only with the settings it was begun with."""
+    one a resumed run would use: a folder is resumed only with the settings it was begun with.
+    A solver record without a ``search`` was made before the parabola search, by the pattern
+    search (docs/deviations.md O2)."""
+    if isinstance(recorded.get("optimal"), dict):
+        recorded = {**recorded, "optimal": {"search": "pattern", **recorded["optimal"]}}
     for key in keys:
         if recorded.get(key) != wanted[key]:
             raise ValueError(f"{path}: field '{prefix}{key}' is {recorded.get(key)!r}, not "

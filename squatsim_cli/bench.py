@@ -273,11 +273,12 @@ OPTIMAL = """\
 Speed of the reference optimal-control solver on one core, against its targets.
 
 Prints the wall and CPU time of one optimal solution from a cold start (the step-count search
-included), of the 11-omega grid solved in sequence (each warm-started from the last), and the
-ratio of the CPU time (the one-core figure, also on a shared machine) to the targets (10 s and
-2 min). Every solution is replayed in the simulator, so the
-printout also says whether each one stands up and how far its replayed return is from the
-solver's.
+included) and of the 11-omega grid solved in sequence (each warm-started from the last), with
+the ratio of the CPU time (the one-core figure, also on a shared machine) to the targets (10 s
+and 2 min). Each is measured for the solver's search over the step count (OptimalConfig.search
+"parabola") and, side by side, for its baseline, the pattern search ("pattern"), with the
+optimum each reached. Every grid solution is replayed in the simulator, so the printout also
+says whether each one stands up and how far its replayed return is from the solver's.
 
 Example: squatsim bench optimal --omega 0.5
 """
@@ -287,6 +288,8 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """``squatsim bench optimal`` (``scripts/bench_optimal.py``)."""
     parser = options.parser(prog, OPTIMAL)
     parser.add_argument("--omega", type=float, default=0.5, help="omega of the single solve")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="skip the pattern search's figures (about 7 min)")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from squatsim.optimal import OptimalConfig, OptimalSolver, replay
@@ -294,33 +297,41 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
     task, config = TaskConfig(**WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
-    # CPU seconds beside wall seconds: on a shared machine the CPU time is the one-core figure
-    t0, c0 = time.perf_counter(), time.process_time()
-    sol = OptimalSolver(task=task, config=config).solve(args.omega)
-    single, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"one solution (omega {args.omega}, cold start): {single:6.1f} s wall, {cpu:6.1f} s "
-          f"CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, {sol.status})")
-    plain = replace(config, reseed=False)  # the baseline: each step count tried once
-    c0 = time.process_time()
-    base = OptimalSolver(task=task, config=plain).solve(args.omega)
-    base_cpu = time.process_time() - c0
-    print(f"  baseline, the search without re-seeding: {base_cpu:6.1f} s CPU   re-seeding costs "
-          f"{cpu / base_cpu:.2f}x  ({base.steps} steps, return {base.predicted_return:.4f} "
-          f"against {sol.predicted_return:.4f})")
-
-    solver = OptimalSolver(task=task, config=config)
-    t0, c0 = time.perf_counter(), time.process_time()
-    worst = 0.0
-    for omega in GRID:
-        s = solver.solve(omega)
-        rep = replay(s, task=TaskConfig(omega=omega, **WELL_POSED_TASK), config=config)
-        worst = max(worst, abs(rep.episode_return - s.predicted_return))
-        print(f"  omega {omega:.1f}: {s.duration:.2f} s rise, return {s.predicted_return:.2f}, "
-              f"replay {rep.termination_reason}")
-    grid, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"11-omega grid (warm starts, replays included): {grid:6.1f} s wall, {cpu:6.1f} s CPU"
-          f"   target 120 s   ratio {cpu / 120:.2f}x; largest |replay - solver| return "
-          f"{worst:.3f}")
+    searches = {"parabola": config}
+    if not args.no_baseline:
+        searches["pattern (baseline)"] = replace(config, search="pattern")
+    singles, grids = {}, {}
+    for name, cfg in searches.items():
+        # CPU seconds beside wall seconds: on a shared machine the CPU time is the one-core
+        # figure
+        t0, c0 = time.perf_counter(), time.process_time()
+        sol = OptimalSolver(task=task, config=cfg).solve(args.omega)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        singles[name] = cpu
+        print(f"{name}: one solution (omega {args.omega}, cold start): {wall:6.1f} s wall, "
+              f"{cpu:6.1f} s CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, "
+              f"return {sol.predicted_return:.4f}, {sol.status})")
+    for name, cfg in searches.items():
+        solver = OptimalSolver(task=task, config=cfg)
+        t0, c0 = time.perf_counter(), time.process_time()
+        worst, total = 0.0, 0.0
+        for omega in GRID:
+            s = solver.solve(omega)
+            rep = replay(s, task=TaskConfig(omega=omega, **WELL_POSED_TASK), config=cfg)
+            worst = max(worst, abs(rep.episode_return - s.predicted_return))
+            total += s.predicted_return
+            print(f"  {name}: omega {omega:.1f}: {s.duration:.2f} s rise, return "
+                  f"{s.predicted_return:.4f}, replay {rep.termination_reason}")
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        grids[name] = cpu
+        print(f"{name}: 11-omega grid (warm starts, replays included): {wall:6.1f} s wall, "
+              f"{cpu:6.1f} s CPU   target 120 s   ratio {cpu / 120:.2f}x; sum of the returns "
+              f"{total:.4f}, largest |replay - solver| return {worst:.3f}")
+    if len(searches) == 2:
+        (_, s1), (_, s2) = singles.items()
+        (_, g1), (_, g2) = grids.items()
+        print(f"speed-up of the parabola search over the pattern search: one solution "
+              f"{s2 / s1:.2f}x, grid {g2 / g1:.2f}x")
     return 0
 
 

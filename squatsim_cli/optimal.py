@@ -84,15 +84,22 @@ def _body(args: argparse.Namespace):
                                         args.body_mass or REFERENCE_MASS, args.sex)
 
 
-def _named_task(name: str):
+def _add_search(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--search", choices=("parabola", "pattern"), default="parabola",
+                        help="the solver's search over the step count (OptimalConfig.search, "
+                             "docs/deviations.md O2; banks and template sets made before it "
+                             "existed were made by 'pattern', and resume only with it)")
+
+
+def _named_task(name: str, search: str = "parabola"):
     """``(task dict, OptimalConfig)`` of ``--task``: the well-posed task or the thesis's (its
     literal reward, eqs. 12-14, on the pinned joint)."""
     from squatsim.optimal import OptimalConfig
     from squatsim.task import THESIS_PHYSICS, THESIS_TASK, WELL_POSED_PHYSICS, WELL_POSED_TASK
 
     if name == "thesis":
-        return dict(THESIS_TASK), OptimalConfig(**THESIS_PHYSICS)
-    return dict(WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
+        return dict(THESIS_TASK), OptimalConfig(**THESIS_PHYSICS, search=search)
+    return dict(WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS, search=search)
 
 
 def _well_posed_task(feet: float | None, body=None) -> dict:
@@ -121,6 +128,7 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     parser.add_argument("--task", choices=("well-posed", "thesis"), default="well-posed",
                         help="the well-posed task (the env's default, docs/deviations.md "
                              "S14-S17) or the thesis's literal reward and pinned joint")
+    _add_search(parser)
     options.add_seed(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
@@ -136,7 +144,7 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    task, config = _named_task(args.task)
+    task, config = _named_task(args.task, args.search)
     try:
         out = write_optimal_templates(args.out, args.omegas or GRID, body=body,
                                       trials=args.trials, start_noise=args.start_noise,
@@ -185,6 +193,7 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
     _add_body(parser)
     _add_safe_com_x(parser)
+    _add_search(parser)
     _add_bank_file(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
@@ -198,7 +207,7 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         body = _body(args)
         solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise, body=body,
                    task=_well_posed_task(args.safe_com_x, body), shard=args.shard[0],
-                   shards=args.shard[1])
+                   shards=args.shard[1], config=_named_task("well-posed", args.search)[1])
         done = len(solution_files(args.out, args.n))
         if done < args.n:
             print(f"{done} of {args.n} rises solved; {args.bank_file} is written when all are")
@@ -283,6 +292,7 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         help="comma list of caps on the COM's lean ahead of the MTP (m): run "
                              "the lean study only (well-posed task)")
     _add_safe_com_x(parser)
+    _add_search(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
     if args.safe_com_x is not None and (args.task == "thesis" or args.lean_caps is not None):
@@ -307,10 +317,10 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         return 0
 
     if args.task == "thesis":
-        thesis_task, thesis_config = _named_task("thesis")
+        thesis_task, thesis_config = _named_task("thesis", args.search)
         result = tradeoff_study(task=thesis_task, config=thesis_config)
     else:
-        result = tradeoff_study(task=task)
+        result = tradeoff_study(task=task, config=_named_task("well-posed", args.search)[1])
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out / "study.json") as fh:
         json.dump(result, fh, indent=1)

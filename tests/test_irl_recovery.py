@@ -32,7 +32,8 @@ def test_synthetic_recovery_end_to_end(tmp_path, capsys):
         assert (out / f).is_file(), f
     m = json.loads((out / "recovery.json").read_text())
     assert m["synthetic"] is True and m["config"]["seed"] == 0
-    assert m["n_fit"] + m["n_holdout"] == 400 and m["n_test"] == 30
+    assert m["n_fit"] == m["n_holdout"] == 400 and m["n_test"] == 30  # all fitted, all calibrated
+    assert m["calibration_on"] == "every training simulation, 5-fold cross-fitted"
     assert set(m["summary"]) == {"tm", "kernel", "dann", "npe"}
     for k in ("tm", "kernel", "dann", "npe"):
         assert m["summary"][k]["r2"] > 0.3  # tiny budgets still recover the trend
@@ -113,3 +114,32 @@ def test_recovery_on_subject_csvs_with_known_omegas(tmp_path, capsys, continuous
     rc = recovery_main(["--train-bank", str(tmp_path / "train.npz"), "--test-subjects",
                         str(tmp_path / "nowhere"), "--out", str(tmp_path / "x")])
     assert rc == 2 and "truth.csv" in capsys.readouterr().err
+
+
+def test_cross_fitted_posteriors_come_from_models_not_fitted_on_them():
+    """Each simulation's calibration posterior is from the estimator fitted on the other folds
+    only: a fake estimator that puts its mass on cell 0 for rows it was fitted on, and on cell
+    1 otherwise, gives cell 1 everywhere; the folds cover the bank."""
+    from comtraj import SimulationBank
+    from irl.data import group_folds
+    from irl.posterior import OmegaPosterior
+    from irl.recovery import _cross_fitted
+
+    rng = np.random.default_rng(0)
+    bank = SimulationBank(rng.uniform(0, 1, 50), rng.normal(size=(50, 4)), np.arange(50) // 2)
+    fits = []
+
+    class Seen:
+        def fit(self, b):
+            self.rows = {tuple(x) for x in b.X}
+            fits.append(len(b))
+            return self
+
+        def posterior(self, X):
+            seen = np.array([tuple(x) in self.rows for x in X])
+            return OmegaPosterior(np.column_stack([seen, ~seen, np.zeros(len(X))]) + 0.0)
+
+    fold = group_folds(bank.omega, bank.group, 5, np.random.default_rng(1))
+    post = _cross_fitted(Seen, bank, fold)
+    np.testing.assert_array_equal(post.mass[:, 1], 1.0)
+    assert len(fits) == 5 and sum(50 - n for n in fits) == 50

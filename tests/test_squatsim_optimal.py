@@ -151,9 +151,9 @@ def test_the_anchored_solver_keeps_the_better_start_and_solves_each_anchor_once(
         AnchoredSolver(task=TASK, config=CONFIG, anchors=())
 
 
-def test_without_reseeding_the_search_tries_each_step_count_once(monkeypatch):
-    """``reseed=False`` is the search before O2's re-seeding (the benchmark's baseline): on the
-    landscape above it stops at 100 steps."""
+def test_the_pattern_search_without_reseeding_tries_each_step_count_once(monkeypatch):
+    """``search="pattern", reseed=False`` is the search before O2's re-seeding: on the landscape
+    above it stops at 100 steps."""
     from squatsim.optimal import OptimalSolution
 
     def fake(k, ret):
@@ -171,6 +171,37 @@ def test_without_reseeding_the_search_tries_each_step_count_once(monkeypatch):
         return fake(k, 989.89 - 0.001 * (k - 97) ** 2)
 
     monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
-    plain = OptimalConfig(**WELL_POSED_PHYSICS, reseed=False)
+    plain = OptimalConfig(**WELL_POSED_PHYSICS, search="pattern", reseed=False)
     sol = OptimalSolver(task=TASK, config=plain).solve(0.5, warm_start=foreign)
     assert sol.steps == 100 and len(tried) == len(set(tried))
+
+
+@pytest.mark.parametrize("start", [90, 60, 130])
+def test_the_parabola_search_finds_the_best_step_count_in_fewer_solves(monkeypatch, start):
+    """From a cold start the parabola through a bracket of step counts lands next to the best
+    one (97 here, on a smooth landscape with a kink-free top); the pattern search gets there
+    too, with more solves."""
+    from squatsim.optimal import OptimalSolution
+
+    def fake(k):
+        ret = 989.89 - 0.001 * (k - 97) ** 2 - 1e-6 * (k - 97) ** 3
+        return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)), predicted_return=ret, converged=True,
+                               status="fake", iterations=0, solve_seconds=0.0, raw=np.zeros(1))
+
+    counts = {}
+    for search in ("parabola", "pattern"):
+        tried = []
+
+        def solve_steps(self, k, omega, x0, seed, tried=tried):
+            tried.append(k)
+            return fake(k)
+
+        monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+        config = OptimalConfig(**WELL_POSED_PHYSICS, search=search, initial_steps=start)
+        sol = OptimalSolver(task=TASK, config=config).solve(0.5)
+        assert sol.steps == 97, search
+        counts[search] = len(tried)
+    assert counts["parabola"] < counts["pattern"]
+    with pytest.raises(ValueError, match="search"):
+        OptimalConfig(search="golden")

@@ -288,3 +288,17 @@ def test_bank_of_the_first_n_draws_stays_the_same_when_the_bank_grows(tmp_path):
     assert len(bank_from_solutions(grown, seed=3)) == 3 and len(again) == 2
     np.testing.assert_array_equal(again.X, small.X)  # the same noise draws too
     np.testing.assert_array_equal(again.duration, small.duration)
+
+
+def test_a_solver_record_without_a_search_is_read_as_the_pattern_searchs():
+    """Banks and template sets begun before the parabola search record none: they resume with
+    ``search="pattern"`` (the search that made them) and are refused with the new default."""
+    from squatsim.optimal import OptimalConfig
+    from squatsim.reference import _refuse_other_settings
+
+    old = {"optimal": {k: v for k, v in vars(OptimalConfig()).items() if k != "search"}}
+    pattern = {"optimal": vars(OptimalConfig(search="pattern"))}
+    _refuse_other_settings(Path("config.json"), old, pattern, ("optimal",))
+    with pytest.raises(ValueError, match="config.json: field 'optimal' is .*'pattern'"):
+        _refuse_other_settings(Path("config.json"), old, {"optimal": vars(OptimalConfig())},
+                               ("optimal",))
