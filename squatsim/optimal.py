@@ -190,7 +190,7 @@ class OptimalSolver:
         side of the best so far, doubling the stride (up to 8) while the best moves the same way
         (far probes from a poor seed fail to converge), until
         the best has a tried step count on both sides; then try the vertex of the parabola
-        through it and those two neighbours."""
+        through it and its nearest converged neighbours."""
         found = {best.steps: best}
         stride = {-1: h, 1: h}
         while True:
@@ -204,9 +204,9 @@ class OptimalSolver:
                 if _better(cand, best):
                     best, stride[d] = cand, min(2 * stride[d], max(h, 8))
                     break
-        b = best.steps
-        left = [k for k in found if k < b]
-        right = [k for k in found if k > b]
+        b = best.steps  # the parabola through converged solutions only: a failed probe's
+        left = [k for k, s in found.items() if k < b and s.converged]  # return is no sample
+        right = [k for k, s in found.items() if k > b and s.converged]
         if left and right and best.converged:
             x = np.array([max(left), b, min(right)], dtype=float)
             y = np.array([found[int(k)].predicted_return for k in x])

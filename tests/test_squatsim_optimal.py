@@ -205,3 +205,25 @@ def test_the_parabola_search_finds_the_best_step_count_in_fewer_solves(monkeypat
     assert counts["parabola"] < counts["pattern"]
     with pytest.raises(ValueError, match="search"):
         OptimalConfig(search="golden")
+
+
+def test_the_parabola_leaves_out_a_probe_that_did_not_converge(monkeypatch):
+    """Below 70 steps the solves fail (as a far probe from a poor seed does): the parabola is
+    not drawn through a failed probe's return, so the search does not jump to its vertex
+    (78 here) and walks from 74 down to the best step count, 71."""
+    from squatsim.optimal import OptimalSolution
+
+    tried = []
+
+    def solve_steps(self, k, omega, x0, seed):
+        tried.append(k)
+        ok = k >= 70
+        return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)),
+                               predicted_return=989.89 - 0.001 * (k - 71) ** 2 if ok else -2772.0,
+                               converged=ok, status="fake", iterations=0, solve_seconds=0.0,
+                               raw=np.zeros(1))
+
+    monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+    sol = OptimalSolver(task=TASK, config=CONFIG).solve(0.5)
+    assert sol.steps == 71 and 66 in tried and 78 not in tried
