@@ -10,6 +10,10 @@ Pure numpy/scipy: no torch, no mujoco. One implementation of
 * the versioned on-disk template dataset of Algorithm 4 (:func:`write_unit`, :func:`load_dataset`),
 * the timing of a rise by one rule for simulations and data (:func:`rise_window`),
 * the bank of simulated (omega, trajectory) pairs (:class:`SimulationBank`, :func:`load_bank`).
+* one seeding scheme (numpy ``SeedSequence``) for derived seeds (:func:`child_seed`,
+  :func:`child_rng`),
+* the parallel runner of squatsim, pong and irl (:func:`comtraj.parallel.run_jobs`, module
+  only: stdlib, optional ray).
 """
 
 from comtraj.bank import BANK_FORMAT, BANK_VERSION, SimulationBank, load_bank
@@ -38,6 +42,14 @@ from comtraj.preprocess import (
     resample_x_of_y,
     select_top_k,
 )
+from comtraj.seeding import (
+    LEGACY_SEEDING,
+    SEEDING,
+    child_rng,
+    child_seed,
+    omega_key,
+    recorded_seeding,
+)
 from comtraj.timing import RISE_END, RISE_ONSET, observe, rise_duration, rise_window
 from comtraj.trajectory import ComTrajectory, TrajectoryError, validate_arrays
 
@@ -49,6 +61,8 @@ __all__ = [
     "RISE_ONSET",
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "LEGACY_SEEDING",
+    "SEEDING",
     "ComTrajectory",
     "DatasetError",
     "Episode",
@@ -57,6 +71,8 @@ __all__ = [
     "TemplateUnit",
     "TrajectoryError",
     "area",
+    "child_rng",
+    "child_seed",
     "load_bank",
     "load_dataset",
     "mean_trajectory",
@@ -64,8 +80,10 @@ __all__ = [
     "normalise",
     "observe",
     "omega_folder",
+    "omega_key",
     "pairwise_similarity",
     "read_csv",
+    "recorded_seeding",
     "resample_many",
     "resample_x_of_y",
     "rise_duration",

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from comtraj.seeding import child_seed
+
 
 def _parser(prog: str | None, function, example: str) -> argparse.ArgumentParser:
     """The parser of a command: its docstring's first line, then an example."""
@@ -222,9 +224,10 @@ def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) ->
                       methods=tuple(m.strip() for m in a.methods.split(",") if m.strip()))
         if a.synthetic:
             test_om = np.repeat([float(w) for w in a.test_omegas.split(",")], a.n_per_omega)
+            # the training omegas from the seed, each bank's paths from a child seed of it
             rng = np.random.default_rng(a.seed)
-            train = synthetic_bank(rng.random(a.n_train), seed=a.seed + 1)
-            test = synthetic_bank(test_om, seed=a.seed + 2)
+            train = synthetic_bank(rng.random(a.n_train), seed=child_seed(a.seed, 1))
+            test = synthetic_bank(test_om, seed=child_seed(a.seed, 2))
             a.out.mkdir(parents=True, exist_ok=True)
             train.save(a.out / "train_bank.npz")
             test.save(a.out / "test_bank.npz")

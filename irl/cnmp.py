@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from comtraj.seeding import child_rng, child_seed
 from irl._torch import seed_all, to_tensor
 
 
@@ -184,19 +185,19 @@ def augment(
 ) -> tuple[np.ndarray, np.ndarray, dict[float, CNMP]]:
     """Train one CNMP per omega on ``X[omega == w]`` and generate ``n_per_omega`` each.
 
-    Returns ``(X_gen (n_omega * n_per_omega, n_points), omega_gen, {omega: CNMP})``.
+    Returns ``(X_gen (n_omega * n_per_omega, n_points), omega_gen, {omega: CNMP})``. The CNMP
+    of the ``i``-th omega is seeded ``child_seed(seed, i)`` and draws from ``child_rng(seed, i)``
+    (:mod:`comtraj.seeding`).
     """
     config = config or CNMPConfig()
     om = np.unique(omega)
-    ss = np.random.SeedSequence(seed).spawn(om.size)
     Xs, ws, models = [], [], {}
-    for w, child in zip(om, ss, strict=True):
-        torch_seed = int(child.generate_state(1)[0])
-        model = CNMP(CNMPConfig(**{**asdict(config), "seed": torch_seed}))
+    for i, w in enumerate(om):  # keys (i,): the child SeedSequence(seed).spawn(n)[i]
+        model = CNMP(CNMPConfig(**{**asdict(config), "seed": child_seed(seed, i)}))
         model.fit(X[omega == w])
         models[float(w)] = model
         if n_per_omega > 0:
-            Xs.append(model.generate(n_per_omega, np.random.default_rng(child)))
+            Xs.append(model.generate(n_per_omega, child_rng(seed, i)))
             ws.append(np.full(n_per_omega, w))
     if not Xs:
         return np.zeros((0, X.shape[1])), np.zeros(0), models

@@ -204,7 +204,8 @@ class RecoveryResult:
             "n_fit": self.n_fit, "n_holdout": self.n_holdout, "n_test": int(self.test_omega.size),
             "test_omegas": self.omegas, "summary": self.summary(), "per_omega": self.per_omega(),
             "calibration_on": None if not self.calibration else (
-                f"every training simulation, {self.config.calibration_folds}-fold cross-fitted"
+                f"every training rise (one observation of each), "
+                f"{self.config.calibration_folds}-fold cross-fitted"
                 if self.config.calibration_folds else "held-out share of the training bank"),
             "calibration_note": self.calibration_note,
             "calibration": {m: c.to_dict() for m, c in self.calibration.items()},
@@ -286,7 +287,9 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
                     held_post = _cross_fitted(estimator, f_, fold)
                 else:
                     held_post = est.posterior(h_.X)
-                calib[m] = calibrate(held_post, hold.omega, method=METHODS[m],
+                # the rank tests need independent draws: one observation of each rise
+                first = first_of_groups(hold.group, len(hold))
+                calib[m] = calibrate(held_post[first], hold.omega[first], method=METHODS[m],
                                      n_samples=cfg.n_sbc_samples, tol=cfg.tol,
                                      rng=np.random.default_rng(cfg.seed + 1))
         elif m in ("tm", "tm_time"):
@@ -310,6 +313,14 @@ def run_recovery(train: SimulationBank, test: SimulationBank,
     return RecoveryResult(
         cfg, test.omega, test.group, estimates, calib, note, fitted, len(fit), len(hold),
         train.synthetic or test.synthetic, {"train": train.meta, "test": test.meta}, wall, A)
+
+
+def first_of_groups(group: np.ndarray | None, n: int) -> np.ndarray:
+    """Row indices of the first row of each group (all ``n`` rows without groups): a bank that
+    observes each rise several times calibrates on one observation of each."""
+    if group is None:
+        return np.arange(n)
+    return np.sort(np.unique(group, return_index=True)[1])
 
 
 def _cross_fitted(estimator, bank: SimulationBank, fold: np.ndarray) -> OmegaPosterior:

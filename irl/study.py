@@ -22,14 +22,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
-from multiprocessing import get_context
+from functools import partial
 
 import numpy as np
 from scipy import stats
 
 from comtraj import SimulationBank
+from comtraj.parallel import run_jobs, worker_init
+from comtraj.seeding import LEGACY_SEEDING, SEEDING, SEEDINGS, child_seed
 from irl.cnmp import CNMPConfig, augment
 from irl.dann import DANN, DANNConfig
 from irl.data import stratified_split
@@ -286,36 +287,48 @@ def run_study(
     X, om = data.X, data.omega
     if np.unique(om).size < 2:
         raise ValueError("the study needs at least two distinct omegas")
-    reps: list[dict] = []
     say = progress or (lambda s: None)
-    if workers <= 1:
-        for r in range(config.repetitions):
-            reps.append(run_repetition(X, om, config, r))
-            say(f"repetition {r + 1}/{config.repetitions} done")
-    else:
-        from irl._torch import single_thread
-
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                                 initializer=single_thread) as ex:
-            futs = [ex.submit(run_repetition, X, om, config, r) for r in range(config.repetitions)]
-            for i, f in enumerate(futs):
-                reps.append(f.result())
-                say(f"repetition {i + 1}/{config.repetitions} done")
+    reps: list[dict] = []
+    jobs = run_jobs(partial(run_repetition, X, om, config), range(config.repetitions),
+                    workers=workers, initializer=worker_init, in_process=workers <= 1)
+    for _, rep in jobs:
+        if isinstance(rep, BaseException):
+            raise rep
+        reps.append(rep)
+        say(f"repetition {len(reps)}/{config.repetitions} done")
+    reps.sort(key=lambda r: r["rep"])
     return StudyResult(config, data, reps)
 
 
+#: the key of :func:`train_final_dann`'s CNMP seed: ``child_seed(seed, AUGMENT_KEY)``
+AUGMENT_KEY = 1
+
+
+def legacy_augment_seed(seed: int) -> int:
+    """The CNMP seed :func:`train_final_dann` used before :mod:`comtraj.seeding`: ``seed + 7919``
+    (the IRL-DANNs of results/own-body were trained with it)."""
+    return seed + 7919
+
+
 def train_final_dann(
-    data: SimulationBank, config: StudyConfig, K: int, *, seed: int | None = None
+    data: SimulationBank, config: StudyConfig, K: int, *, seed: int | None = None,
+    seeding: str = SEEDING,
 ) -> DANN:
     """IRL-DANN trained on *all* trajectories plus ``K`` CNMP trajectories per omega (for
-    evaluating new subjects without retraining)."""
+    evaluating new subjects without retraining). The DANN is seeded with ``seed`` (default the
+    config's), the CNMPs with ``child_seed(seed, AUGMENT_KEY)`` (``seeding="legacy"``:
+    :func:`legacy_augment_seed`); the model's ``info`` records ``seeding``."""
     from irl._torch import single_thread
 
     single_thread()
     s = config.seed if seed is None else seed
-    Xg, wg, _ = augment(data.X, data.omega, K, config.cnmp, seed=s + 7919)
+    if seeding not in SEEDINGS:
+        raise ValueError(f"seeding: unknown scheme {seeding!r}")
+    cnmp_seed = legacy_augment_seed(s) if seeding == LEGACY_SEEDING else child_seed(s, AUGMENT_KEY)
+    Xg, wg, _ = augment(data.X, data.omega, K, config.cnmp, seed=cnmp_seed)
     X = np.concatenate([data.X, Xg])
     w = np.concatenate([data.omega, wg])
     model = DANN(replace(config.dann, n_points=data.n_points, seed=s),
-                 info={"K": int(K), "n_simulated": len(data), "n_cnmp": int(wg.size)})
+                 info={"K": int(K), "n_simulated": len(data), "n_cnmp": int(wg.size),
+                       "seeding": seeding})
     return model.fit(X, w)

@@ -32,8 +32,10 @@ from comtraj import (
     write_manifest,
     write_unit,
 )
+from comtraj.seeding import child_rng, child_seed
 
 THESIS_OMEGAS = tuple(round(0.1 * i, 1) for i in range(11))
+SUBJECTS_KEY = 1  # main --subjects: the subjects' seed is child_seed(seed, SUBJECTS_KEY)
 
 
 def _bump(u: np.ndarray, c: float, sharpness: float = 5.0) -> np.ndarray:
@@ -126,11 +128,9 @@ def make_synthetic_dataset(
             "seed": seed,
         },
     )
-    ss = np.random.SeedSequence(seed)
-    children = ss.spawn(len(omegas) * n_trials)
     for i, w in enumerate(omegas):
-        for trial in range(n_trials):
-            rng = np.random.default_rng(children[i * n_trials + trial])
+        for trial in range(n_trials):  # key: the unit's index, SeedSequence(seed).spawn()[that]
+            rng = child_rng(seed, i * n_trials + trial)
             eps = synthetic_episodes(w, rng, n_episodes, trial_noise=trial_noise)
             write_unit(root, w, trial, eps, top_k=top_k, n_points=n_points, seed=seed,
                        metadata={"synthetic": True})
@@ -206,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"wrote SYNTHETIC template dataset to {a.out}")
     if a.subjects:
         subj = {f"subject{i + 1:02d}": w for i, w in enumerate((0.15, 0.4, 0.6, 0.85, 1.0))}
-        write_synthetic_subjects(a.subjects, subj, seed=a.seed + 1)
+        write_synthetic_subjects(a.subjects, subj, seed=child_seed(a.seed, SUBJECTS_KEY))
         print(f"wrote SYNTHETIC subject CSVs to {a.subjects}")
     return 0
 

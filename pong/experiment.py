@@ -5,26 +5,25 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+import comtraj
+import pong
 from comtraj.files import atomic_file, unwritable_reason
+from comtraj.parallel import BACKENDS, run_jobs, worker_init
+from comtraj.seeding import SEEDING, recorded_seeding
 from pong.agents import AGENTS, PPOSettings
 from pong.game import PongParams
 from pong.records import CONFIG_FILE, LOG_FILE, RUNS_DIR
 from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, StageSchedule
-from pong.training import RunConfig, train_run
-
-BACKENDS = ("local", "ray")
+from pong.training import RunConfig, derived_seed, train_run
 
 
 class ExperimentError(ValueError):
@@ -57,7 +56,8 @@ PRESETS: dict[str, Preset] = {
 
 
 def experiment_config(preset_name: str, seed: int = 0) -> dict[str, Any]:
-    """The full, JSON-serialisable configuration of an experiment (stored as config.json)."""
+    """The full, JSON-serialisable configuration of an experiment (stored as config.json;
+    ``seeding``: the scheme its seeds derive by, :func:`pong.training.derived_seed`)."""
     if preset_name not in PRESETS:
         raise ExperimentError(f"unknown preset {preset_name!r}; choose one of {', '.join(PRESETS)}")
     preset = PRESETS[preset_name]
@@ -69,6 +69,7 @@ def experiment_config(preset_name: str, seed: int = 0) -> dict[str, Any]:
         "stage_frames": list(schedule.boundaries),
         "ppo": PPOSettings().to_dict(),
         "env": PongParams().to_dict(),
+        "seeding": SEEDING,
     }
 
 
@@ -113,7 +114,9 @@ def run_configs(config: dict[str, Any]) -> list[RunConfig]:
     """One RunConfig per (agent, repetition), repetition by repetition (so an interrupted
     experiment holds whole repetitions of all agents); seeds differ by repetition, not by agent,
     so the agents of one repetition see the same serves and start from the same network
-    weights."""
+    weights. The run seed is ``derived_seed("run", seed, rep)`` by the config's ``seeding``
+    (a config without one: :func:`pong.training.legacy_seed`, ``1000 * seed + rep``)."""
+    seeding = recorded_seeding(config, CONFIG_FILE)
     base = RunConfig(
         agent="AC",
         rep=0,
@@ -127,9 +130,11 @@ def run_configs(config: dict[str, Any]) -> list[RunConfig]:
         ),
         ppo=PPOSettings(**config["ppo"]),
         env_kwargs={},
+        seeding=seeding,
     )
     return [
-        replace(base, agent=agent, rep=rep, seed=config["seed"] * 1000 + rep)
+        replace(base, agent=agent, rep=rep,
+                seed=derived_seed("run", config["seed"], rep, seeding=seeding))
         for rep in range(config["repetitions"])
         for agent in config["agents"]
     ]
@@ -145,12 +150,21 @@ def _check_output_dir(out: Path) -> None:
         raise ExperimentError(f"output folder {out} is not writable: {reason}")
 
 
-def prepare_output(out: Path, config: dict[str, Any]) -> None:
-    """Create out, write config.json, or check that an existing one matches (for resuming)."""
+def prepare_output(out: Path, config: dict[str, Any]) -> dict[str, Any]:
+    """Create out, write config.json, or check that an existing one matches (for resuming);
+    returns the configuration to run. A config.json without ``seeding`` was made by the legacy
+    seeds (:func:`pong.training.legacy_seed`), and its runs resume with those."""
     _check_output_dir(out)
     path = out / CONFIG_FILE
     if path.exists():
         existing = json.loads(path.read_text())
+        try:
+            seeding = recorded_seeding(existing, path)
+        except ValueError as err:
+            raise ExperimentError(str(err)) from None
+        config = {k: v for k, v in config.items() if k != "seeding"}
+        if "seeding" in existing:
+            config["seeding"] = seeding
         if existing != json.loads(json.dumps(config)):
             raise ExperimentError(
                 f"{path} holds a different configuration (preset {existing.get('preset')!r}, "
@@ -160,49 +174,7 @@ def prepare_output(out: Path, config: dict[str, Any]) -> None:
         with atomic_file(path) as fh:
             fh.write(json.dumps(config, indent=2))
     (out / RUNS_DIR).mkdir(exist_ok=True)
-
-
-def _worker_init() -> None:
-    from pong.agents import configure_torch
-
-    configure_torch(1)
-
-
-def _local_results(cfgs: list[RunConfig], workers: int) -> Iterator[dict[str, Any]]:
-    if workers == 1:
-        for cfg in cfgs:
-            yield train_run(cfg)
-        return
-    with ProcessPoolExecutor(
-        max_workers=workers, mp_context=get_context("spawn"), initializer=_worker_init
-    ) as pool:
-        futures = [pool.submit(train_run, cfg) for cfg in cfgs]
-        for future in as_completed(futures):
-            yield future.result()
-
-
-def _ray_results(cfgs: list[RunConfig], workers: int, address: str | None) -> Iterator[dict]:
-    import ray
-
-    if not ray.is_initialized():
-        address = address or os.environ.get("RAY_ADDRESS")
-        if address:
-            import pong
-
-            # ship this package to the cluster; its nodes need torch and stable-baselines3
-            ray.init(address=address, log_to_driver=False, runtime_env={"py_modules": [pong]})
-        else:
-            ray.init(num_cpus=workers, log_to_driver=False)
-    remote_run = ray.remote(num_cpus=1)(_ray_train_run)
-    pending = [remote_run.remote(cfg) for cfg in cfgs]
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(done[0])
-
-
-def _ray_train_run(cfg: RunConfig) -> dict[str, Any]:
-    _worker_init()
-    return train_run(cfg)
+    return config
 
 
 def check_backend(backend: str, workers: int) -> None:
@@ -243,7 +215,9 @@ def run_experiment(
 ) -> dict[str, Any]:
     """Run every unfinished (agent, repetition) of a preset into out/runs/, then analyse.
 
-    Finished runs are skipped, so an interrupted experiment resumes where it stopped.
+    Finished runs are skipped, so an interrupted experiment resumes where it stopped. A failed
+    run is logged, listed in ``summary["failed"]`` (run name and error) and leaves no record; the
+    other runs go on, and the analysis waits for a run without failures.
     ``config_hook`` may edit the configuration (tests use it to shrink a preset).
     """
     config = experiment_config(preset, seed)
@@ -251,7 +225,7 @@ def run_experiment(
         config = config_hook(config)
     check_backend(backend, workers)
     out = Path(out)
-    prepare_output(out, config)
+    config = prepare_output(out, config)
     logger = _setup_logger(out)
     cfgs = run_configs(config)
     todo = [c for c in cfgs if not (out / RUNS_DIR / f"{run_name(c)}.json").exists()]
@@ -265,14 +239,20 @@ def run_experiment(
         workers,
     )
     start = time.perf_counter()
-    results = (
-        _local_results(todo, workers)
-        if backend == "local"
-        else _ray_results(todo, workers, ray_address)
-    )
+    # workers == 1 runs here, in order; ray ships pong and comtraj to a cluster (its nodes need
+    # torch and stable-baselines3); the train_run looked up now (tests replace it)
+    results = run_jobs(train_run, todo, workers=workers, backend=backend,
+                       initializer=worker_init, in_process=workers == 1,
+                       ray_address=ray_address, ray_modules=(pong, comtraj))
+    failed: list[dict[str, str]] = []
     with tqdm(total=len(todo), desc=f"EPD {preset}", unit="run", disable=not progress) as bar:
-        for result in results:
-            name = f"{result['agent']}_rep{result['rep']:02d}"
+        for cfg, result in results:
+            name = run_name(cfg)
+            bar.update(1)
+            if isinstance(result, BaseException):  # nothing written: a re-run retries it
+                failed.append({"run": name, "error": f"{type(result).__name__}: {result}"})
+                logger.error("run %s failed: %r", name, result)
+                continue
             # the policy first: a run counts as finished once its JSON exists
             with atomic_file(out / RUNS_DIR / f"{name}_policy.zip", "wb") as fh:
                 fh.write(result.pop("policy_zip"))
@@ -285,11 +265,14 @@ def run_experiment(
                 result["max_test_reward"],
                 result["wall_s"],
             )
-            bar.update(1)
     wall = time.perf_counter() - start
-    logger.info("all runs finished in %.1f s", wall)
-    summary: dict[str, Any] = {"runs": len(cfgs), "ran": len(todo), "wall_s": wall}
-    if analyse:
+    logger.info("%d runs finished, %d failed in %.1f s", len(todo) - len(failed), len(failed), wall)
+    summary: dict[str, Any] = {
+        "runs": len(cfgs), "ran": len(todo) - len(failed), "failed": failed, "wall_s": wall
+    }
+    if failed:
+        logger.error("not analysed: %d runs failed; run again to retry them", len(failed))
+    elif analyse:
         from pong.analysis import analyse_experiment  # matplotlib only where it is needed
 
         summary["analysis"] = analyse_experiment(out)

@@ -14,15 +14,47 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from comtraj.seeding import LEGACY_SEEDING, SEEDING, SEEDINGS, child_seed
 from pong.agents import AGENTS, PPOSettings, configure_torch, make_ppo, with_perception
 from pong.noise import THESIS_NOISE_VARIANCE
 from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, FrameCounter, StageSchedule
 from pong.vec_env import make_vec_env
 
+#: what each derived seed of an experiment is for (its first key): a repetition's run seed (of
+#: the experiment's seed; key the repetition), and a run's noise and test seeds (of its seed)
+SEED_PURPOSES = {"run": 0, "train_noise": 1, "test_env": 2, "test_noise": 3}
+
+
+def derived_seed(purpose: str, seed: int, *keys: int, seeding: str = SEEDING) -> int:
+    """``child_seed(seed, SEED_PURPOSES[purpose], *keys)``, or :func:`legacy_seed`'s."""
+    if seeding == LEGACY_SEEDING:
+        return legacy_seed(purpose, seed, *keys)
+    if seeding != SEEDING or purpose not in SEED_PURPOSES:
+        raise ValueError(f"seeding: unknown scheme {seeding!r} or purpose {purpose!r}")
+    return child_seed(seed, SEED_PURPOSES[purpose], *keys)
+
+
+def legacy_seed(purpose: str, seed: int, *keys: int) -> int:
+    """The derivations before :mod:`comtraj.seeding`, what experiments whose config.json has no
+    "seeding" used (results/epd-thesis, results/epd-stage-timing): run seed ``1000 * seed +
+    rep``; a run's training noise ``seed + 1``, test env ``seed + 100_000``, test noise ``seed +
+    2``."""
+    formulas = {
+        "run": lambda rep: 1000 * seed + rep,
+        "train_noise": lambda: seed + 1,
+        "test_env": lambda: seed + 100_000,
+        "test_noise": lambda: seed + 2,
+    }
+    if purpose not in formulas:
+        raise ValueError(f"seeding: unknown purpose {purpose!r}")
+    return formulas[purpose](*keys)
+
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything that determines one run; stored with its results."""
+    """Everything that determines one run; stored with its results. The run's env and PPO use
+    ``seed``; its noise and test env seeds derive from it by ``seeding`` (:func:`derived_seed`;
+    a record without one: legacy)."""
 
     agent: str
     rep: int
@@ -39,13 +71,18 @@ class RunConfig:
     noise_clip: bool = False
     ppo: PPOSettings = field(default_factory=PPOSettings)
     env_kwargs: dict = field(default_factory=dict)
+    seeding: str = SEEDING
+
+    def __post_init__(self) -> None:
+        if self.seeding not in SEEDINGS:
+            raise ValueError(f"RunConfig: seeding {self.seeding!r} is not one of {SEEDINGS}")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @staticmethod
     def from_dict(d: dict) -> RunConfig:
-        d = dict(d)
+        d = {"seeding": LEGACY_SEEDING, **d}  # records before comtraj.seeding have none
         d["ppo"] = PPOSettings(**d.get("ppo", {}))
         d["stage_frames"] = tuple(d.get("stage_frames", THESIS_STAGE_FRAMES))
         if d.get("stage_episodes") is not None:
@@ -147,17 +184,19 @@ def train_run(cfg: RunConfig) -> dict[str, Any]:
         schedule=schedule,
         counter=counter,
     )
+    seeds = {p: derived_seed(p, cfg.seed, seeding=cfg.seeding)
+             for p in ("train_noise", "test_env", "test_noise")}
     train_venv = with_perception(
         make_vec_env(cfg.ppo.n_envs, seed=cfg.seed, **cfg.env_kwargs),
         spec,
-        noise_seed=cfg.seed + 1,
+        noise_seed=seeds["train_noise"],
         advance=True,
         **perception,
     )
     test_venv = with_perception(
-        make_vec_env(cfg.test_episodes, seed=cfg.seed + 100_000, **cfg.env_kwargs),
+        make_vec_env(cfg.test_episodes, seed=seeds["test_env"], **cfg.env_kwargs),
         spec,
-        noise_seed=cfg.seed + 2,
+        noise_seed=seeds["test_noise"],
         advance=False,
         **perception,
     )

@@ -14,7 +14,7 @@ import numpy as np
 from comtraj.dataset import process_episodes
 from comtraj.preprocess import DEFAULT_N_POINTS, mean_trajectory
 from squatsim.solver import SolverConfig, train_only
-from squatsim.units import evaluate_unit, unit_seed
+from squatsim.units import Unit, evaluate_unit, evaluation_seed, unit_seed
 
 
 def template_trajectories(omegas: Sequence[float], trials: int, solver_config: SolverConfig,
@@ -45,18 +45,18 @@ def template_trajectories(omegas: Sequence[float], trials: int, solver_config: S
     for omega in omegas:
         trial_paths = []
         for trial in range(1, trials + 1):
-            s = unit_seed(seed, float(omega), trial)
+            unit = Unit(float(omega), trial, unit_seed(seed, float(omega), trial))
             # 1. train: instantiate an RL solver (PPO) for omega's reward and train it
-            model, _, _ = train_only(float(omega), s, solver_config)
+            model, _, _ = train_only(unit.omega, unit.seed, solver_config)
             # 2. evaluate: the policy plays eval_episodes seeded episodes from the full squat
             #    (the other action mode's success rate, a dataset record, is not needed here)
-            episodes, _ = evaluate_unit(model, float(omega), s, solver_config,
-                                        solver_config.env_kwargs)
+            episodes, _ = evaluate_unit(model, unit.omega, evaluation_seed(unit, unit.omega),
+                                        solver_config, solver_config.env_kwargs)
             # 3. top 10 by reward, among the successful episodes with a usable path, each
             #    normalised, rotated and splined; 4. the trial's mean path is their mean
-            unit = process_episodes(episodes, top_k=top_k, n_points=n_points)
-            if unit["has_mean"]:
-                trial_paths.append(unit["mean"])
+            processed = process_episodes(episodes, top_k=top_k, n_points=n_points)
+            if processed["has_mean"]:
+                trial_paths.append(processed["mean"])
         # 5. the omega's template: the mean over its trials' mean paths
         if trial_paths:
             templates[float(omega)] = mean_trajectory(trial_paths)

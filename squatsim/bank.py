@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from comtraj import SimulationBank, TrajectoryError, resample_x_of_y, rise_duration
+from comtraj import SEEDING, SimulationBank, TrajectoryError, resample_x_of_y, rise_duration
+from squatsim.seeds import derived_seed
 from squatsim.solver import SolverConfig, conditioned_env_kwargs, evaluate_policy
 
 
@@ -42,10 +43,14 @@ def simulate_bank(
     deterministic: bool = False,
     n_points: int = 60,
     chunk: int = 256,
+    seeding: str = SEEDING,
 ) -> SimulationBank:
     """Roll out every conditioned policy of ``templates`` once per omega in ``omegas``.
 
     Episodes are split evenly over the policies; only successful, usable episodes are kept.
+    Policy ``k``'s chunk from its omega ``start`` plays from the seed
+    ``derived_seed("bank", seed, k, start)`` (:mod:`squatsim.seeds`; ``meta`` records
+    ``seeding``; ``seeding="legacy"`` repeats a bank whose meta has none).
     Every rollout is an independent draw from the (fixed) simulator, so each is its own
     ``group``; which policy played it is in ``meta["policy_trial"]``; ``duration`` is the rise's
     duration by the rule used for recorded data (:func:`comtraj.rise_duration`, s).
@@ -65,8 +70,9 @@ def simulate_bank(
         mine = omegas[k::len(paths)]
         for start in range(0, len(mine), chunk):
             w = mine[start:start + chunk]
-            episodes = evaluate_policy(model, w, len(w), seed=seed + 1_000_000 * k + start,
-                                       env_kwargs=env_kwargs, deterministic=deterministic)
+            first = derived_seed("bank", seed, k, start, seeding=seeding)
+            episodes = evaluate_policy(model, w, len(w), seed=first, env_kwargs=env_kwargs,
+                                       deterministic=deterministic)
             for wi, ep in zip(w, episodes):
                 counts["episodes"] += 1
                 if not ep.success:
@@ -85,8 +91,9 @@ def simulate_bank(
     if not keep_w:
         raise ValueError(f"{templates}: no successful episode to put in the bank")
     meta = {"source": "squatsim conditioned policies", "templates": str(templates),
-            "policies": [str(p) for p in paths], "seed": seed, "deterministic": deterministic,
-            "solver": solver.to_dict(), "counts": counts, "synthetic": False}
+            "policies": [str(p) for p in paths], "seed": seed, "seeding": seeding,
+            "deterministic": deterministic, "solver": solver.to_dict(), "counts": counts,
+            "synthetic": False}
     meta["policy_trial"] = [int(g) for g in keep_g]
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
                           group=np.arange(len(keep_w), dtype=np.int64), meta=meta,

@@ -13,6 +13,7 @@ from squatsim.units import (
     TRAINING_RECORD,
     Unit,
     evaluate_unit,
+    evaluation_seed,
     has_training,
     policy_dir,
     progress_reporter,
@@ -36,7 +37,8 @@ def run_unit(root: str, unit: Unit, solver: SolverConfig, progress=None) -> dict
     root_path = Path(root)
     pdir = policy_dir(root_path, unit)
     _, result = train_policy(unit.omega, unit.seed, solver, save_path=pdir / "policy.zip",
-                             progress=progress_reporter(progress, unit))
+                             progress=progress_reporter(progress, unit),
+                             eval_seed=evaluation_seed(unit, unit.omega))
     write_learning_curve(pdir / "learning_curve.csv", result.learning_curve)
     write_evaluated_unit(root_path, unit.omega, unit, solver, result.episodes, pdir, {
         "wall_time_s": result.wall_time, "steps": result.steps,
@@ -70,7 +72,7 @@ def run_conditioned_unit(root: str, unit: Unit, solver: SolverConfig, progress=N
     for w in unit.eval_omegas:
         if unit_exists(root_path, w, unit.trial):
             continue
-        episodes, other_rate = evaluate_unit(model, w, unit.seed + int(round(1000 * w)), solver,
+        episodes, other_rate = evaluate_unit(model, w, evaluation_seed(unit, w), solver,
                                              env_kwargs)
         write_evaluated_unit(root_path, w, unit, solver, episodes, pdir, {
             **training, "solver": "conditioned", "shared_training": True,

@@ -14,11 +14,16 @@ The number of steps is an integer, so the final time is found by a search over i
 candidate is solved warm-started from its neighbour, a parabola through a bracket of step counts
 jumps close to the best one, and the best return wins. The solver keeps
 small margins inside the support, friction, load and joint-range limits (``OptimalConfig``), so
-that the simulator's own clipping of the MTP torque never acts on a solution.
+that the simulator's own clipping of the MTP torque never acts on a solution. The substep's
+equations are compiled to C once per body and options where a C compiler is found (CasADi's
+jit; ``SQUATSIM_OPTIMAL_JIT=0`` turns it off): the same arithmetic, evaluated about 4x faster.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 import time as _time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -140,6 +145,7 @@ class OptimalSolver:
                  config: OptimalConfig = OptimalConfig()) -> None:
         self.body, self.task, self.config = body, replace(task, omega=0.5), config
         self.last: OptimalSolution | None = None  # where the next solve starts
+        self._steps_at: dict[bytes, dict[float, int]] = {}  # start -> omega -> optimal steps
 
     def solve(self, omega: float, start: np.ndarray | None = None,
               warm_start: OptimalSolution | None = None) -> OptimalSolution:
@@ -150,20 +156,31 @@ class OptimalSolver:
         if x0.shape != (6,) or not np.isfinite(x0).all():
             raise ValueError(f"start must be 6 finite numbers (q, qd), got {x0!r}")
         guess = warm_start or self.last
-        steps = guess.steps if guess is not None else self.config.initial_steps
         max_steps = int(round(self.task.time_limit / CONTROL_DT)) - 1
-        tried: set[tuple[int, int]] = set()  # (step count, which best it was seeded from)
+        parabola = self.config.search == "parabola"
+        steps = self.config.initial_steps if guess is None else (
+            self._predicted_steps(float(omega), x0, guess.steps, max_steps) if parabola
+            else guess.steps)
+        # step count -> (the best it was tried from, whether that seed was one of this solve's
+        # own solutions: re-seeding guards against a seed from another omega or start)
+        tried: dict[int, tuple[int, bool]] = {}
+        own: list[OptimalSolution] = []  # this solve's solutions
         generation = 0  # counts the bests so far
 
-        def mark(k: int) -> tuple[int, int]:  # without re-seeding, a step count is tried once
-            return k, generation if self.config.reseed else 0
+        def may_try(k: int) -> bool:  # without re-seeding, a step count is tried once
+            if k not in tried:
+                return True
+            gen, own_seed = tried[k]
+            return self.config.reseed and gen != generation and not (own_seed and parabola)
 
         def attempt(k: int, seed: OptimalSolution | None) -> OptimalSolution:
-            tried.add(mark(k))
-            return self._solve_steps(k, float(omega), x0, seed)
+            tried[k] = generation, any(seed is o for o in own)
+            sol = self._solve_steps(k, float(omega), x0, seed)
+            own.append(sol)
+            return sol
 
         best = attempt(steps, guess)
-        if self.config.search == "parabola":
+        if parabola:
             best = self._bracket(best, 8 if guess is None else 1, attempt, max_steps)
             strides = (1,)
         else:
@@ -176,13 +193,40 @@ class OptimalSolver:
             while improved:
                 improved = False
                 for k in (best.steps + stride, best.steps - stride):
-                    if 10 <= k <= max_steps and mark(k) not in tried:
+                    if 10 <= k <= max_steps and may_try(k):
                         cand = attempt(k, best)
                         if _better(cand, best):
                             best, improved, generation = cand, True, generation + 1
                             break
-        self.last = best if best.converged else self.last
+        if best.converged:
+            self.last = best
+            self._steps_at.setdefault(x0.tobytes(), {})[float(omega)] = best.steps
         return best
+
+    def solve_grid(self, omegas, start: np.ndarray | None = None) -> list[OptimalSolution]:
+        """The optimum at each of ``omegas`` (in their order) from one start: the middle omega
+        first, then outwards both ways, each solve warm from its neighbour."""
+        order = sorted(float(w) for w in omegas)
+        mid = len(order) // 2
+        done = {order[mid]: self.solve(order[mid], start)}
+        for w in order[mid + 1:]:
+            done[w] = self.solve(w, start)
+        self.last = done[order[mid]]
+        for w in order[:mid][::-1]:
+            done[w] = self.solve(w, start)
+        return [done[float(w)] for w in omegas]
+
+    def _predicted_steps(self, omega: float, x0: np.ndarray, steps: int, max_steps: int) -> int:
+        """The step count the optimum at ``omega`` is likely to have: the line through the
+        optima at the two nearest omegas solved from this start, at most 8 steps from the warm
+        start's ``steps``; ``steps`` itself before two are known."""
+        seen = self._steps_at.get(x0.tobytes(), {})
+        near = sorted(seen, key=lambda w: abs(w - omega))[:2]
+        if len(near) < 2:
+            return steps
+        (w1, k1), (w2, k2) = ((w, seen[w]) for w in near)
+        k = k1 + (k2 - k1) * (omega - w1) / (w2 - w1)
+        return int(np.clip(round(k), max(10, steps - 8), min(max_steps, steps + 8)))
 
     @staticmethod
     def _bracket(best: OptimalSolution, h: int, attempt, max_steps: int) -> OptimalSolution:
@@ -318,6 +362,55 @@ def _problem(body: BodyModel, task: TaskConfig, config: OptimalConfig, steps: in
     return _Shooting(body, task, config, steps)
 
 
+@lru_cache(maxsize=16)
+def _step_functions(body: BodyModel, config: OptimalConfig) -> tuple[ca.Function, ca.Function]:
+    """One 2 ms substep of the simulator (its equations of motion and support limits, from the
+    state, accelerations and torque) and the COM and head at a state; compiled where a C
+    compiler is found (:func:`_compiled`), built once for all step counts."""
+    limits = np.array(body.torque_limits)
+    weight = sum(s.mass for s in body.segments) * GRAVITY
+    # one 2 ms substep of the simulator: the accelerations are variables, tied to the state
+    # by the equations of motion, and semi-implicit Euler carries the state to the next one
+    q, qd, qdd, u = (ca.SX.sym(name, 3) for name in ("q", "qd", "qdd", "u"))
+    tau = u * limits
+    terms = chain_terms(body, [q[i] for i in range(3)], [qd[i] for i in range(3)],
+                        config.perturbation_gain, backward_only=config.backward_push,
+                        sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt)
+    mass = ca.vertcat(*[ca.horzcat(*row) for row in terms.mass_matrix])
+    outputs = [ca.mtimes(mass, qdd) - tau - ca.vertcat(*terms.bias)]
+    if config.support == "foot":
+        fz = vertical_reaction(terms, body, [qdd[i] for i in range(3)])
+        keep = 1.0 - config.support_margin
+        limits_g = [-keep * body.heel_x * fz - tau[0], tau[0] + keep * body.toe_x * fz,
+                    fz - config.min_load * weight]
+        if config.friction is not None:
+            fx = horizontal_reaction(terms, body, [qdd[i] for i in range(3)])
+            mu = config.friction * (1.0 - config.friction_margin)
+            limits_g += [mu * fz - fx, mu * fz + fx]
+        outputs.append(ca.vertcat(*limits_g))
+    substep = _compiled("substep", [q, qd, qdd, u], outputs)
+    view = ca.Function("view", [q, qd], [ca.vertcat(*terms.com), ca.vertcat(*terms.com_vel),
+                                        terms.head_z])
+    return substep, view
+
+
+def _compiled(name: str, inputs: list, outputs: list) -> ca.Function:
+    """``ca.Function(name, inputs, outputs)`` as C code that CasADi's jit compiles, derivatives
+    too: about 4x faster to evaluate, the same arithmetic. Without a compiler (``gcc`` or
+    ``cc``), with ``SQUATSIM_OPTIMAL_JIT=0``, or if compiling fails, the function interpreted."""
+    compiler = shutil.which("gcc") or shutil.which("cc")
+    if compiler is not None and os.environ.get("SQUATSIM_OPTIMAL_JIT", "1") != "0":
+        try:
+            # the C file and library in the temporary folder, removed with the function
+            return ca.Function(name, inputs, outputs, {
+                "jit": True, "compiler": "shell", "jit_cleanup": True, "jit_name": name,
+                "jit_options": {"compiler": compiler, "flags": ["-O1"], "verbose": False,
+                                "directory": tempfile.gettempdir()}})
+        except RuntimeError:
+            pass
+    return ca.Function(name, inputs, outputs)
+
+
 class _Shooting:
     """The NLP for a fixed number of control steps (see the module docstring)."""
 
@@ -325,32 +418,8 @@ class _Shooting:
                  steps: int) -> None:
         self.body, self.task, self.config, self.k = body, task, config, steps
         rules = SquatTask(task, body)
-        limits = np.array(body.torque_limits)
         h_stand = standing_com_height(body)
-        weight = sum(s.mass for s in body.segments) * GRAVITY
-
-        # one 2 ms substep of the simulator: the accelerations are variables, tied to the state
-        # by the equations of motion, and semi-implicit Euler carries the state to the next one
-        q, qd, qdd, u = (ca.SX.sym(name, 3) for name in ("q", "qd", "qdd", "u"))
-        tau = u * limits
-        terms = chain_terms(body, [q[i] for i in range(3)], [qd[i] for i in range(3)],
-                            config.perturbation_gain, backward_only=config.backward_push,
-                            sin=ca.sin, cos=ca.cos, sqrt=ca.sqrt)
-        mass = ca.vertcat(*[ca.horzcat(*row) for row in terms.mass_matrix])
-        outputs = [ca.mtimes(mass, qdd) - tau - ca.vertcat(*terms.bias)]
-        if config.support == "foot":
-            fz = vertical_reaction(terms, body, [qdd[i] for i in range(3)])
-            keep = 1.0 - config.support_margin
-            limits_g = [-keep * body.heel_x * fz - tau[0], tau[0] + keep * body.toe_x * fz,
-                        fz - config.min_load * weight]
-            if config.friction is not None:
-                fx = horizontal_reaction(terms, body, [qdd[i] for i in range(3)])
-                mu = config.friction * (1.0 - config.friction_margin)
-                limits_g += [mu * fz - fx, mu * fz + fx]
-            outputs.append(ca.vertcat(*limits_g))
-        substep = ca.Function("substep", [q, qd, qdd, u], outputs)
-        view = ca.Function("view", [q, qd], [ca.vertcat(*terms.com), ca.vertcat(*terms.com_vel),
-                                            terms.head_z])
+        substep, view = _step_functions(body, config)
 
         # decision vector: per substep j [q, qd, qdd] (9), then the final state (6), then per
         # control step [u (3), safety shortfall after the step (1)]

@@ -20,17 +20,17 @@ from squatsim.units import (
     TRAINING_RECORD,
     Unit,
     evaluate_unit,
+    evaluation_seed,
     has_training,
     policy_dir,
     progress_reporter,
     save_training,
+    selection_seed,
     write_evaluated_unit,
 )
 
 POOL_MIN_SUCCESS = 0.9  # the success bar: a less reliable policy is not a solution of the task
-# selection episodes start from seeds no unit's evaluation uses (those are
-# squatsim.solver.EVALUATION_SEED_OFFSET + unit seed)
-SELECTION_SEED_OFFSET = 5_000_000
+# selection episodes start from squatsim.units.selection_seed, not a unit's evaluation seed
 
 
 def pool_stages(units: list[Unit], radius: float) -> tuple[list[Unit], list[Unit]]:
@@ -101,7 +101,7 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
         models[w] = PPO.load(policy_dir(root_path, Unit(w, unit.trial, 0)) / "policy.zip",
                              device="cpu")
         episodes = evaluate_policy(models[w], unit.omega, solver.eval_episodes,
-                                   seed=SELECTION_SEED_OFFSET + unit.seed,
+                                   seed=selection_seed(unit),
                                    env_kwargs=solver.env_kwargs,
                                    deterministic=solver.eval_deterministic)
         score = top_k_return(episodes)
@@ -111,13 +111,14 @@ def run_selection_unit(root: str, unit: Unit, solver: SolverConfig) -> dict:
     src = policy_dir(root_path, Unit(best["omega"], unit.trial, 0))
     own = json.loads((policy_dir(root_path, unit) / TRAINING_RECORD).read_text())
     src_seed = json.loads((src / TRAINING_RECORD).read_text())["seed"]
-    episodes, other_rate = evaluate_unit(models[best["omega"]], unit.omega, unit.seed, solver,
-                                     solver.env_kwargs)
+    episodes, other_rate = evaluate_unit(models[best["omega"]], unit.omega,
+                                         evaluation_seed(unit, unit.omega), solver,
+                                         solver.env_kwargs)
     wall = own["wall_time_s"] + time.perf_counter() - t0
     write_evaluated_unit(root_path, unit.omega, unit, solver, episodes, src, {
         "wall_time_s": wall, "steps": own["steps"], "other_mode_success_rate": other_rate,
         "selection": {"policy_omega": best["omega"], "policy_seed": src_seed,
-                      "selection_seed": SELECTION_SEED_OFFSET + unit.seed,
+                      "selection_seed": selection_seed(unit),
                       "min_success": POOL_MIN_SUCCESS, "candidates": scored}})
     return {"omega": unit.omega, "trial": unit.trial, "wall_time_s": wall,
             "success_rate": float(np.mean([e.success for e in episodes])),

@@ -345,14 +345,18 @@ def merge_banks(sources: list[str | Path], out: str | Path) -> Path:
 def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 0.002,
                         seed: int = 0, n_points: int = 60,
                         rise_window: tuple[float, float] = (RISE_ONSET, RISE_END),
-                        n: int | None = None) -> SimulationBank:
+                        n: int | None = None, observations: int = 1) -> SimulationBank:
     """The :class:`comtraj.SimulationBank` of the rises :func:`solve_bank` wrote: each
     successful rise observed at ``rate`` Hz with Gaussian noise of ``noise`` m
     (:func:`comtraj.observe`), then its x = f(y) path and its rise duration by the rule used for
     recorded data (:func:`comtraj.rise_duration` with ``rise_window``, the onset and end
     fractions, recorded in the bank for timing recorded trials alike). With ``n``, only draws
     ``0 .. n-1`` (a bank since grown by a larger ``n`` gives the same smaller bank). Rises that
-    failed are dropped and counted."""
+    failed are dropped and counted. With ``observations`` > 1 each rise is observed that many
+    times, each with noise of its own, in rows that share the rise's group: more draws of the
+    measurement for the same solves (1 gives the bank of one observation a rise)."""
+    if not (isinstance(observations, int) and observations >= 1):
+        raise ValueError(f"observations: need a whole number >= 1, got {observations!r}")
     low, high = rise_window
     if not 0.0 <= low < high <= 1.0:
         raise ValueError(f"rise window: need 0 <= onset < end <= 1, got {low}, {high}")
@@ -368,23 +372,25 @@ def bank_from_solutions(out: str | Path, *, rate: float = 100.0, noise: float = 
         if not rec["success"]:
             continue
         counts["success"] += 1
-        t, com = observe(np.array(rec["time"]), np.array(rec["com"]), rate, noise, rng)
-        try:
-            x = resample_x_of_y((com[:, 0], com[:, 1]), n_points)
-            d = rise_duration(t, com[:, 0], com[:, 1], low, high)
-        except TrajectoryError:
-            continue
-        counts["usable"] += 1
-        keep_w.append(rec["omega"])
-        keep_x.append(x)
-        keep_d.append(d)
-        keep_i.append(rec["index"])
+        for _ in range(observations):
+            t, com = observe(np.array(rec["time"]), np.array(rec["com"]), rate, noise, rng)
+            try:
+                x = resample_x_of_y((com[:, 0], com[:, 1]), n_points)
+                d = rise_duration(t, com[:, 0], com[:, 1], low, high)
+            except TrajectoryError:
+                continue
+            counts["usable"] += 1
+            keep_w.append(rec["omega"])
+            keep_x.append(x)
+            keep_d.append(d)
+            keep_i.append(rec["index"])
     if not keep_w:
         raise ValueError(f"{root}: no successful rise to put in the bank")
     config = json.loads((root / "config.json").read_text())
     meta = {"source": "squatsim.optimal (reference optimal-control solver)",
             "solutions": str(root), "config": config, "counts": counts, "synthetic": False,
-            "observation": {"rate_hz": rate, "noise_m": noise, "seed": seed},
+            "observation": {"rate_hz": rate, "noise_m": noise, "seed": seed,
+                            "per_rise": observations},
             "duration": f"rise onset to end, {low:.0%} to {high:.0%} of the rise "
                         f"(comtraj.rise_duration)", "rise_window": [low, high], "index": keep_i}
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),

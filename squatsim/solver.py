@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import Episode
+from squatsim.seeds import derived_seed
 from squatsim.task import RUNNING, TERMINATION_REASONS
 from squatsim.vec_env import SquatVecEnv, make_vec_env
 
@@ -121,27 +122,28 @@ def train_policy(
     config: SolverConfig = SolverConfig(),
     save_path: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    eval_seed: int | None = None,
 ) -> tuple[object, TrainingResult]:
     """Train PPO for ``omega``; returns the SB3 model and its :class:`TrainingResult`.
 
-    ``progress(steps_done, total_steps)`` is called after every rollout.
+    ``progress(steps_done, total_steps)`` is called after every rollout. The evaluation
+    episodes are seeded from ``eval_seed`` (default: the evaluation seed
+    :func:`squatsim.seeds.derived_seed` gives ``seed``).
     """
     model, curve, wall = train_only(omega, seed, config, save_path, progress)
-    episodes, other_rate = evaluate_trained(model, omega, seed, config, config.env_kwargs)
+    if eval_seed is None:
+        eval_seed = derived_seed("evaluation", seed)
+    episodes, other_rate = evaluate_trained(model, omega, eval_seed, config, config.env_kwargs)
     return model, TrainingResult(omega, seed, episodes, curve, wall, int(model.num_timesteps),
                                  other_rate)
 
 
-#: a policy trained with seed ``s`` is evaluated from seeds ``EVALUATION_SEED_OFFSET + s``, ...
-EVALUATION_SEED_OFFSET = 10_000
-
-
 def evaluate_trained(model, omega: float, seed: int, config: SolverConfig,
                      env_kwargs: dict | None = None) -> tuple[list, float]:
-    """The evaluation episodes of a policy trained with ``seed`` (seeds from
-    ``EVALUATION_SEED_OFFSET + seed``) in the configured action mode, and the success rate of
-    the other mode (deterministic or sampled)."""
-    kw = dict(seed=EVALUATION_SEED_OFFSET + seed, env_kwargs=env_kwargs)
+    """The evaluation episodes of a trained policy (seeds ``seed + i``: ``seed`` is its
+    evaluation seed, :func:`squatsim.units.evaluation_seed`) in the configured action mode, and
+    the success rate of the other mode (deterministic or sampled) on the same starts."""
+    kw = dict(seed=seed, env_kwargs=env_kwargs)
     episodes = evaluate_policy(model, omega, config.eval_episodes,
                                deterministic=config.eval_deterministic, **kw)
     other = evaluate_policy(model, omega, config.eval_episodes,

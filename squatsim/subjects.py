@@ -5,7 +5,9 @@ template dataset's policy for that omega (of a conditioned dataset: its conditio
 any omega), played on the subject's body, with the COM path
 resampled to the lab's rate (default 100 Hz) and Gaussian measurement noise added. The CSVs use
 the schema the IRL tools read, and ``truth.csv`` (subject, omega) lets a newcomer compare true and
-estimated omega; ``config.json`` records how they were made (player, task, lab).
+estimated omega; ``config.json`` records how they were made (player, task, lab, seeds: subject
+``k``'s attempt ``a`` plays from ``derived_seed("subject", seed, k, a)``, :mod:`squatsim.seeds`;
+a ``config.json`` without ``seeding`` was made by its legacy seeds, ``seeding="legacy"``).
 """
 
 from __future__ import annotations
@@ -16,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from comtraj import ComTrajectory, load_dataset, observe, write_csv
+from comtraj import LEGACY_SEEDING, SEEDING, ComTrajectory, load_dataset, observe, write_csv
 from comtraj.files import write_json_atomic, write_rows
 from squatsim.body import BodyModel
 from squatsim.envs.squat_to_stand import SquatToStandEnv
 from squatsim.rollout import load_policy, run_episode
+from squatsim.seeds import derived_seed
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ def simulate_subjects(
     noise_mm: float = 2.0,
     seed: int = 0,
     max_attempts: int = 20,
+    seeding: str = SEEDING,
 ) -> list[dict]:
     """Write one CSV per subject (successful trials only) and ``truth.csv``; return a summary."""
     ds = load_dataset(templates)
@@ -69,11 +73,12 @@ def simulate_subjects(
         extra = {"omega_range": (s.omega, s.omega)} if conditioned else {}
         env = SquatToStandEnv(omega=s.omega, body=body, **env_kwargs, **extra)
         for attempt in range(max_attempts):
-            episode = run_episode(env, policy, seed=seed + 1000 * k + attempt)
+            episode = run_episode(env, policy,
+                                  seed=derived_seed("subject", seed, k, attempt, seeding=seeding))
             yield Attempt(episode.success, episode.termination_reason, episode.time,
                           np.column_stack([episode.com_x, episode.com_y]))
 
-    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, attempts,
+    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, seeding, attempts,
                             source="simulated {name}",
                             player={"templates": str(templates), "env_kwargs": env_kwargs})
 
@@ -87,6 +92,7 @@ def simulate_optimal_subjects(
     seed: int = 0,
     start_noise: float = 0.03,
     log=print,
+    seeding: str = SEEDING,
 ) -> list[dict]:
     """As :func:`simulate_subjects`, but each trial is the reference solver's optimum
     (:mod:`squatsim.optimal`) for the subject's own body and omega in the well-posed task, from
@@ -99,22 +105,25 @@ def simulate_optimal_subjects(
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
     config = OptimalConfig(**WELL_POSED_PHYSICS)
+    starts_rule = ("seed + 1000 k" if seeding == LEGACY_SEEDING
+                   else "squatsim.seeds.derived_seed('starts', seed, k)")
 
     def attempts(k: int, s: DemoSubject, body: BodyModel) -> Iterator[Attempt]:
         solver = AnchoredSolver(body, TaskConfig(**WELL_POSED_TASK), config)
         task = TaskConfig(omega=s.omega, **WELL_POSED_TASK)
-        for x0 in perturbed_starts(body, trials, start_noise, seed + 1000 * k):
+        starts_seed = derived_seed("starts", seed, k, seeding=seeding)
+        for x0 in perturbed_starts(body, trials, start_noise, starts_seed):
             rep = replay(solver.solve(s.omega, start=x0), body, task, start=x0, config=config)
             yield Attempt(rep.success, rep.termination_reason, rep.time, rep.com)
 
-    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, attempts,
+    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, seeding, attempts,
                             source="simulated {name} (optimal)", log=log, player={
                                 "solver": "optimal", "task": dict(WELL_POSED_TASK),
                                 "physics": dict(WELL_POSED_PHYSICS),
                                 "start_noise_rad": start_noise,
                                 "starts": "trial 1 the noise-free squat, the others perturbed "
-                                          "(squatsim.reference.perturbed_starts, seed + 1000 k "
-                                          "for subject k)"})
+                                          f"(squatsim.reference.perturbed_starts, "
+                                          f"{starts_rule} for subject k)"})
 
 
 @dataclass(frozen=True)
@@ -128,17 +137,18 @@ class Attempt:
 
 
 def _record_subjects(out: str | Path, subjects: tuple[DemoSubject, ...], trials: int,
-                     rate_hz: float, noise_mm: float, seed: int,
+                     rate_hz: float, noise_mm: float, seed: int, seeding: str,
                      attempts: Callable[[int, DemoSubject, BodyModel], Iterator[Attempt]],
                      source: str, player: dict, log=None) -> list[dict]:
     """The lab: each subject's attempts until ``trials`` succeed, each success resampled to
     ``rate_hz`` with Gaussian noise of ``noise_mm``; one CSV per subject, ``truth.csv`` and
-    ``config.json`` (``player``: who played the trials, the lab's settings and the seed)."""
+    ``config.json`` (``player``: who played the trials, the lab's settings, the seed and its
+    ``seeding``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "config.json", {
         "player": player, "trials": trials, "rate_hz": rate_hz, "noise_mm": noise_mm,
-        "seed": seed, "subjects": [asdict(s) for s in subjects]})
+        "seed": seed, "seeding": seeding, "subjects": [asdict(s) for s in subjects]})
     rng = np.random.default_rng(seed)
     summary = []
     for k, s in enumerate(subjects):

@@ -30,6 +30,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from comtraj.seeding import SEEDING
 from squatsim.presets import (  # noqa: F401  (PRESETS, SOLVERS: this module's API too)
     PRESETS,
     SOLVERS,
@@ -37,7 +38,7 @@ from squatsim.presets import (  # noqa: F401  (PRESETS, SOLVERS: this module's A
     run_config,
     validate_options,
 )
-from squatsim.runners import job_steps, run_local, run_ray
+from squatsim.runners import job_steps, run_units
 from squatsim.solver import SolverConfig
 from squatsim.units import Unit, plan_units, policy_dir  # noqa: F401  (this module's API too)
 
@@ -55,9 +56,10 @@ def _logger(root: Path) -> logging.Logger:
 
 def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kind: str,
                      pool_radius: float = 0.0) -> dict:
-    """The manifest's record of a run: what a resumed run must match."""
+    """The manifest's record of a run: what a resumed run must match (``seeding``: the scheme
+    of its derived seeds, :mod:`squatsim.seeds`)."""
     config = {"omegas": list(omegas), "trials": trials, "seed": seed, "solver": solver.to_dict(),
-              "solver_kind": solver_kind, "top_k": 10, "n_points": 60}
+              "solver_kind": solver_kind, "top_k": 10, "n_points": 60, "seeding": SEEDING}
     if solver_kind == "per-omega":
         from squatsim.pool import POOL_MIN_SUCCESS
 
@@ -67,13 +69,15 @@ def _manifest_config(omegas, trials, solver: SolverConfig, seed: int, solver_kin
 
 
 def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
-                    solver_kind: str = "per-omega", pool_radius: float = 0.0) -> None:
-    """Write the manifest, or check that an existing one describes the same run (for resuming)."""
+                    solver_kind: str = "per-omega", pool_radius: float = 0.0) -> str:
+    """Write the manifest, or check that an existing one describes the same run (for resuming);
+    returns the seeding scheme of the run: a manifest without ``seeding`` was made by
+    :func:`squatsim.seeds.legacy_seed`, and its run resumes with those seeds."""
     import json
 
     import mujoco
 
-    from comtraj import write_manifest
+    from comtraj import recorded_seeding, write_manifest
 
     config = _manifest_config(omegas, trials, solver, seed, solver_kind, pool_radius)
     manifest = root / "manifest.json"
@@ -95,10 +99,15 @@ def prepare_dataset(root: Path, omegas, trials, solver: SolverConfig, seed: int,
             raise OptionError(f"--out: {root} holds templates made with --pool-radius "
                               f"{old.get('pool_radius', 0.0)}; choose another --out or that "
                               f"radius")
+        try:
+            config["seeding"] = recorded_seeding(old, f"--out: {manifest}")
+        except ValueError as err:
+            raise OptionError(str(err)) from None
         config["omegas"] = sorted(set(old.get("omegas", [])) | set(omegas))
         config["trials"] = max(int(old.get("trials", 0)), trials)
     write_manifest(root, config, library_versions_extra={
         "mujoco": mujoco.__version__, **_training_versions()})
+    return config["seeding"]
 
 
 def _training_versions() -> dict[str, str]:
@@ -143,9 +152,9 @@ def generate_templates(
                                                          solver_kind, pool_radius, task)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
-    prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)
+    seeding = prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)
     log = _logger(root)
-    units = plan_units(omegas, trials, seed, solver_kind)
+    units = plan_units(omegas, trials, seed, solver_kind, seeding)
     pending = [u for u in units
                if not all(unit_exists(root, w, t) for w, t in u.outputs())]
     rounds = [pending]
@@ -159,8 +168,8 @@ def generate_templates(
                    and not trained(root, u.omega, u.trial)], select]
     n_jobs = sum(len(r) for r in rounds)
     log.info("run: preset=%s solver=%s pool_radius=%.2f trainings=%d pending=%d jobs=%d "
-             "workers=%d backend=%s", preset, solver_kind, pool_radius, len(units),
-             len(pending), n_jobs, workers, backend)
+             "workers=%d backend=%s seeding=%s", preset, solver_kind, pool_radius, len(units),
+             len(pending), n_jobs, workers, backend, seeding)
     summary = {"units": len(units), "skipped": len(units) - len(pending), "finished": [],
                "failed": [], "interrupted": False}
     if not pending:
@@ -169,13 +178,12 @@ def generate_templates(
                unit_scale=True, desc=f"templates 0/{n_jobs} jobs", disable=not show_progress,
                file=sys.stderr, smoothing=0.05)
     t0 = time.time()
-    runner = run_ray if backend == "ray" else run_local
     n = 0
     try:
         for jobs in rounds:
             if not jobs:
                 continue
-            for unit, outcome in runner(str(root), jobs, solver_cfg, workers, bar):
+            for unit, outcome in run_units(str(root), jobs, solver_cfg, workers, bar, backend):
                 n += 1
                 if isinstance(outcome, BaseException):
                     summary["failed"].append({"omega": unit.omega, "trial": unit.trial,

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import omega_folder
+from comtraj.seeding import SEEDING
+from squatsim.seeds import derived_seed
 from squatsim.solver import SolverConfig
 
 
@@ -24,7 +26,9 @@ class Unit:
     With a policy pool a per-omega unit runs as two jobs: ``stage=1`` trains and saves the
     policy; ``stage=2`` picks the best of the policies trained at ``candidates`` (omegas of the
     same trial, its own first) under its own omega, evaluates it and writes the unit.
-    ``stage=0`` does all of it with its own policy.
+    ``stage=0`` does all of it with its own policy. ``seed`` is the training seed; the
+    evaluation and selection seeds derive from it (:func:`evaluation_seed`,
+    :func:`selection_seed`).
     """
 
     omega: float | None
@@ -33,6 +37,7 @@ class Unit:
     eval_omegas: tuple[float, ...] = ()
     stage: int = 0
     candidates: tuple[float, ...] = ()
+    seeding: str = SEEDING  # the scheme of its seeds (the manifest's; squatsim.seeds)
 
     @property
     def label(self) -> str:
@@ -48,26 +53,33 @@ class Unit:
 
 
 def plan_units(omegas: Sequence[float], trials: int, base_seed: int,
-               solver: str = "per-omega") -> list[Unit]:
-    """All trainings with distinct, reproducible seeds."""
+               solver: str = "per-omega", seeding: str = SEEDING) -> list[Unit]:
+    """All trainings with distinct, reproducible seeds (``seeding``: the manifest's scheme)."""
     if solver == "conditioned":
-        return [Unit(None, t, base_seed + 500_000 + t, tuple(float(w) for w in omegas))
+        return [Unit(None, t, derived_seed("conditioned", base_seed, t, seeding=seeding),
+                     tuple(float(w) for w in omegas), seeding=seeding)
                 for t in range(1, trials + 1)]
-    return [Unit(float(w), t, unit_seed(base_seed, float(w), t))
+    return [Unit(float(w), t, unit_seed(base_seed, float(w), t, seeding), seeding=seeding)
             for w in omegas for t in range(1, trials + 1)]
 
 
-def unit_seed(base_seed: int, omega: float, trial: int) -> int:
-    """The training seed of an (omega, trial) unit, distinct for omegas that differ by 1e-6.
+def unit_seed(base_seed: int, omega: float, trial: int, seeding: str = SEEDING) -> int:
+    """The training seed of an (omega, trial) unit, distinct for omegas that differ by 1e-6:
+    ``child_seed(base, 0, trial, omega_key(omega))`` (:func:`squatsim.seeds.derived_seed`)."""
+    return derived_seed("unit", base_seed, trial, omega=omega, seeding=seeding)
 
-    On the two-decimal grid it is the historical ``base + 1000 * (100 omega) + trial`` (so the
-    committed datasets reproduce); any other omega gets a seed from
-    ``SeedSequence([base, trial, round(1e6 omega)])`` above that range."""
-    hundredths = round(omega * 100)
-    if abs(hundredths - omega * 100) < 1e-7:
-        return base_seed + 1000 * hundredths + trial
-    state = np.random.SeedSequence([base_seed, trial, round(omega * 1e6)]).generate_state(1)
-    return base_seed + 1_000_000 + int(state[0])
+
+def evaluation_seed(unit: Unit, omega: float) -> int:
+    """The first seed of ``unit``'s evaluation episodes at ``omega`` (its own for a per-omega
+    unit; one of the eval omegas of a conditioned one)."""
+    return derived_seed("evaluation", unit.seed, omega=omega if unit.omega is None else None,
+                        seeding=unit.seeding)
+
+
+def selection_seed(unit: Unit) -> int:
+    """The first seed of the policy pool's selection episodes of ``unit`` (never one of its
+    evaluation episodes)."""
+    return derived_seed("selection", unit.seed, seeding=unit.seeding)
 
 
 def policy_dir(root: Path, unit: Unit) -> Path:
@@ -100,7 +112,8 @@ def save_training(pdir: Path, model, curve: list[dict], wall: float, seed: int) 
 def evaluate_unit(model, omega: float, seed: int, solver: SolverConfig, env_kwargs: dict
                   ) -> tuple[list, float]:
     """The unit's evaluation episodes (:func:`squatsim.solver.evaluate_trained`: seeds from
-    ``EVALUATION_SEED_OFFSET + seed``) and the success rate of the other action mode."""
+    ``seed``, the unit's :func:`evaluation_seed`) and the success rate of the other action
+    mode."""
     from squatsim.solver import evaluate_trained
 
     return evaluate_trained(model, omega, seed, solver, env_kwargs)

@@ -273,15 +273,24 @@ OPTIMAL = """\
 Speed of the reference optimal-control solver on one core, against its targets.
 
 Prints the wall and CPU time of one optimal solution from a cold start (the step-count search
-included) and of the 11-omega grid solved in sequence (each warm-started from the last), with
-the ratio of the CPU time (the one-core figure, also on a shared machine) to the targets (10 s
-and 2 min). Each is measured for the solver's search over the step count (OptimalConfig.search
-"parabola") and, side by side, for its baseline, the pattern search ("pattern"), with the
-optimum each reached. Every grid solution is replayed in the simulator, so the printout also
-says whether each one stands up and how far its replayed return is from the solver's.
+included) and of the 11-omega grid (each solve warm-started from its neighbour's optimum: the
+search from the middle omega out, the baseline from omega 0 up), with the ratio of the CPU time
+(the one-core figure, also on a shared machine) to the targets (10 s and 2 min). Each is
+measured for the solver's search over the step count (OptimalConfig.search "parabola") and,
+side by side, for its baseline, the pattern search ("pattern"), with the optimum each reached.
+The search's derivatives are compiled to C where a compiler is found (squatsim.optimal,
+SQUATSIM_OPTIMAL_JIT), the baseline's interpreted as before; the CPU time counts the compiler's.
+Every grid solution is replayed in the simulator, so the printout also says whether each one
+stands up and how far its replayed return is from the solver's.
 
 Example: squatsim bench optimal --omega 0.5
 """
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds of this process and of its finished children (the C compiler)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
@@ -303,26 +312,31 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     singles, grids = {}, {}
     for name, cfg in searches.items():
         # CPU seconds beside wall seconds: on a shared machine the CPU time is the one-core
-        # figure
-        t0, c0 = time.perf_counter(), time.process_time()
+        # figure; the baseline interprets the derivatives, as it did (squatsim.optimal._compiled)
+        os.environ["SQUATSIM_OPTIMAL_JIT"] = "1" if cfg.search == "parabola" else "0"
+        t0, c0 = time.perf_counter(), _cpu_seconds()
         sol = OptimalSolver(task=task, config=cfg).solve(args.omega)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
         singles[name] = cpu
         print(f"{name}: one solution (omega {args.omega}, cold start): {wall:6.1f} s wall, "
               f"{cpu:6.1f} s CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, "
               f"return {sol.predicted_return:.4f}, {sol.status})")
     for name, cfg in searches.items():
+        os.environ["SQUATSIM_OPTIMAL_JIT"] = "1" if cfg.search == "parabola" else "0"
         solver = OptimalSolver(task=task, config=cfg)
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu_seconds()
+        # the parabola search solves the grid from its middle out (OptimalSolver.solve_grid);
+        # the baseline as it was, from omega 0 up
+        solutions = (solver.solve_grid(GRID) if cfg.search == "parabola"
+                     else [solver.solve(omega) for omega in GRID])
         worst, total = 0.0, 0.0
-        for omega in GRID:
-            s = solver.solve(omega)
+        for omega, s in zip(GRID, solutions):
             rep = replay(s, task=TaskConfig(omega=omega, **WELL_POSED_TASK), config=cfg)
             worst = max(worst, abs(rep.episode_return - s.predicted_return))
             total += s.predicted_return
             print(f"  {name}: omega {omega:.1f}: {s.duration:.2f} s rise, return "
                   f"{s.predicted_return:.4f}, replay {rep.termination_reason}")
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
         grids[name] = cpu
         print(f"{name}: 11-omega grid (warm starts, replays included): {wall:6.1f} s wall, "
               f"{cpu:6.1f} s CPU   target 120 s   ratio {cpu / 120:.2f}x; sum of the returns "

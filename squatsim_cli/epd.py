@@ -13,7 +13,9 @@ RUN = """\
 Run the EPD Pong experiment (thesis section 4.7).
 
 --analyse-only rebuilds the figures and tables of OUT/results/ from the run records in OUT/runs/
-(no training); --results-dir writes them elsewhere. --agents, --repetitions and
+(no training); --results-dir writes them elsewhere. A failed run is logged in OUT/run.log and
+leaves no record (a re-run retries it); the other runs go on, and the command exits with 1
+without analysing. --agents, --repetitions and
 --stage-episode-fractions change the preset's configuration (recorded in OUT/config.json).
 Example: squatsim epd --preset smoke --out runs/epd_smoke
 """
@@ -110,6 +112,15 @@ def run(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     except ExperimentError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    if summary["failed"]:
+        for failure in summary["failed"]:
+            print(f"error: run {failure['run']} failed: {failure['error']}", file=sys.stderr)
+        print(
+            f"{summary['ran']} of {summary['runs']} runs trained, {len(summary['failed'])} failed "
+            f"(see {Path(out) / 'run.log'}); not analysed; run again to retry the failed runs",
+            file=sys.stderr,
+        )
+        return 1
     print(
         f"{summary['ran']} of {summary['runs']} runs trained in {summary['wall_s']:.1f} s; "
         f"results in {summary['analysis']['folder']}"

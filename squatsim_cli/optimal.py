@@ -190,6 +190,9 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         help="uniform noise on the start angles (rad)")
     parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
     parser.add_argument("--noise", type=float, default=0.002, help="marker noise (m)")
+    parser.add_argument("--observations", type=int, default=1,
+                        help="observations of each rise in the bank, each with its own noise "
+                             "(rows of one group; default 1)")
     parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
     _add_body(parser)
     _add_safe_com_x(parser)
@@ -213,12 +216,15 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             print(f"{done} of {args.n} rises solved; {args.bank_file} is written when all are")
             return 0
         result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise, seed=args.seed,
-                                     rise_window=window, n=args.n)
+                                     rise_window=window, n=args.n,
+                                     observations=args.observations)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result.save(args.out / args.bank_file)
-    print(f"wrote {args.out / args.bank_file}: {len(result)} rises ({result.meta['counts']})")
+    per = "" if args.observations == 1 else f" observations of {result.meta['counts']['success']}"
+    print(f"wrote {args.out / args.bank_file}: {len(result)}{per} rises "
+          f"({result.meta['counts']})")
     return 0
 
 
@@ -265,7 +271,9 @@ def merge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     result.save(args.out / args.bank_file)
     kept = json.loads((args.out / "config.json").read_text())["merged"]
     print(", ".join(f"{m['bank']}: {m['kept']} kept" for m in kept))
-    print(f"wrote {args.out / args.bank_file}: {len(result)} rises ({result.meta['counts']})")
+    per = "" if args.observations == 1 else f" observations of {result.meta['counts']['success']}"
+    print(f"wrote {args.out / args.bank_file}: {len(result)}{per} rises "
+          f"({result.meta['counts']})")
     return 0
 
 

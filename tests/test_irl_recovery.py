@@ -33,7 +33,8 @@ def test_synthetic_recovery_end_to_end(tmp_path, capsys):
     m = json.loads((out / "recovery.json").read_text())
     assert m["synthetic"] is True and m["config"]["seed"] == 0
     assert m["n_fit"] == m["n_holdout"] == 400 and m["n_test"] == 30  # all fitted, all calibrated
-    assert m["calibration_on"] == "every training simulation, 5-fold cross-fitted"
+    assert m["calibration_on"] == ("every training rise (one observation of each), 5-fold "
+                                   "cross-fitted")
     assert set(m["summary"]) == {"tm", "kernel", "dann", "npe"}
     for k in ("tm", "kernel", "dann", "npe"):
         assert m["summary"][k]["r2"] > 0.3  # tiny budgets still recover the trend
@@ -143,3 +144,12 @@ def test_cross_fitted_posteriors_come_from_models_not_fitted_on_them():
     post = _cross_fitted(Seen, bank, fold)
     np.testing.assert_array_equal(post.mass[:, 1], 1.0)
     assert len(fits) == 5 and sum(50 - n for n in fits) == 50
+
+
+def test_calibration_takes_one_observation_of_each_rise():
+    """The rank tests need independent draws: of a bank's repeated observations of one rise
+    (rows of one group), calibration takes the first."""
+    from irl.recovery import first_of_groups
+
+    np.testing.assert_array_equal(first_of_groups(np.array([4, 4, 2, 2, 2, 7]), 6), [0, 2, 5])
+    np.testing.assert_array_equal(first_of_groups(None, 3), [0, 1, 2])

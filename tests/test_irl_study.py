@@ -86,3 +86,24 @@ def test_evaluate_irl_bad_templates(tmp_path):
            str(tmp_path / "o")]
     p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "manifest.json: missing" in p.stderr
+
+
+def test_final_dann_seeds_its_cnmps_from_a_child_seed(root, monkeypatch):
+    """child_seed(seed, AUGMENT_KEY); seeding="legacy" repeats the old seed + 7919."""
+    import irl.study as study
+    from comtraj.seeding import child_seed
+
+    seen = []
+
+    def fake_augment(X, omega, K, config, *, seed):
+        seen.append(seed)
+        return np.zeros((0, X.shape[1])), np.zeros(0), {}
+
+    monkeypatch.setattr(study, "augment", fake_augment)
+    d = SimulationBank.from_dataset(load_dataset(root), level="trial")
+    new = study.train_final_dann(d, preset("smoke"), 0, seed=4)
+    old = study.train_final_dann(d, preset("smoke"), 0, seed=4, seeding="legacy")
+    assert seen == [child_seed(4, study.AUGMENT_KEY), 4 + 7919]
+    assert (new.info["seeding"], old.info["seeding"]) == ("seedsequence", "legacy")
+    with pytest.raises(ValueError, match="unknown scheme"):
+        study.train_final_dann(d, preset("smoke"), 0, seeding="random")

@@ -283,3 +283,79 @@ def test_compare_script_writes_matched_tables(smoke_out, tmp_path, capsys):
     welch = (tmp_path / "welch.csv").read_text().splitlines()
     assert len(welch) == 4 and all(row.startswith("A vs P") for row in welch[1:])
     assert load_script("compare_epd").main(["--out", str(tmp_path), f"A={out}:XX"]) == 2
+
+
+def test_a_failed_run_stops_no_other_and_fails_the_command(tmp_path, monkeypatch, capsys):
+    import pong.experiment
+
+    def fake_train_run(cfg):  # in process (workers=1): no training
+        if cfg.agent == "NAC":
+            raise RuntimeError("diverged")
+        return {"agent": cfg.agent, "rep": cfg.rep, "frames": 10, "max_test_reward": 0.0,
+                "wall_s": 0.1, "policy_zip": b"zip"}
+
+    monkeypatch.setattr(pong.experiment, "train_run", fake_train_run)
+    out = tmp_path / "failing"
+    summary = run_experiment("smoke", out, workers=1, progress=False)
+    assert summary["ran"] == 3 and summary["runs"] == 4 and "analysis" not in summary
+    assert summary["failed"] == [{"run": "NAC_rep00", "error": "RuntimeError: diverged"}]
+    assert sorted(p.name for p in (out / RUNS_DIR).glob("*.json")) == [
+        "AC_rep00.json", "NPDAC_rep00.json", "PDAC_rep00.json"
+    ]
+    assert not list((out / RUNS_DIR).glob("NAC_rep00*"))
+    assert "run NAC_rep00 failed" in (out / "run.log").read_text()
+    # the command: the failed run is retried (and fails again), and the exit code says so
+    assert load_script("run_epd").main(["--out", str(out), "--workers", "1", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "error: run NAC_rep00 failed: RuntimeError: diverged" in err
+
+
+def test_config_records_the_seeding_and_a_legacy_config_keeps_the_old_seeds():
+    from comtraj.seeding import child_seed
+    from pong.experiment import run_configs
+    from pong.training import SEED_PURPOSES, RunConfig, derived_seed
+
+    config = experiment_config("smoke", seed=3)
+    assert config["seeding"] == "seedsequence"
+    cfgs = run_configs({**config, "repetitions": 2})
+    assert [c.seed for c in cfgs] == [child_seed(3, SEED_PURPOSES["run"], c.rep) for c in cfgs]
+    assert {c.seeding for c in cfgs} == {"seedsequence"}
+    assert len({c.seed for c in cfgs}) == 2 and len({c.seed for c in cfgs if c.rep == 0}) == 1
+    # a config.json without "seeding" (results/epd-thesis) was made by the old derivations
+    legacy = {k: v for k, v in config.items() if k != "seeding"}
+    cfgs = run_configs({**legacy, "repetitions": 2})
+    assert [c.seed for c in cfgs] == [3000] * 4 + [3001] * 4  # seed * 1000 + rep
+    assert {c.seeding for c in cfgs} == {"legacy"}
+    assert [derived_seed(p, 3001, seeding="legacy")
+            for p in ("train_noise", "test_env", "test_noise")] == [3002, 103_001, 3003]
+    assert derived_seed("test_env", 3001) == child_seed(3001, SEED_PURPOSES["test_env"])
+    # a run record without "seeding" reads back as legacy
+    record = {k: v for k, v in cfgs[0].to_dict().items() if k != "seeding"}
+    assert RunConfig.from_dict(record) == cfgs[0]
+    with pytest.raises(ValueError, match="config.json: field 'seeding' is 'other'"):
+        run_configs({**config, "seeding": "other"})
+
+
+def test_a_legacy_experiment_resumes_with_its_old_seeds(tmp_path, monkeypatch):
+    import pong.experiment
+
+    seen = []
+
+    def fake_train_run(cfg):  # in process (workers=1): no training
+        seen.append(cfg)
+        return {"agent": cfg.agent, "rep": cfg.rep, "frames": 10, "max_test_reward": 0.0,
+                "wall_s": 0.1, "policy_zip": b"zip"}
+
+    monkeypatch.setattr(pong.experiment, "train_run", fake_train_run)
+    out = tmp_path / "legacy"
+    out.mkdir()
+    legacy = {k: v for k, v in experiment_config("smoke", seed=2).items() if k != "seeding"}
+    (out / "config.json").write_text(json.dumps(legacy, indent=2))
+    summary = run_experiment("smoke", out, seed=2, workers=1, progress=False, analyse=False)
+    assert summary["ran"] == 4 and {(c.seed, c.seeding) for c in seen} == {(2000, "legacy")}
+    assert json.loads((out / "config.json").read_text()) == json.loads(json.dumps(legacy))
+    # a new experiment records the scheme
+    seen.clear()
+    run_experiment("smoke", tmp_path / "new", seed=2, workers=1, progress=False, analyse=False)
+    assert json.loads((tmp_path / "new" / "config.json").read_text())["seeding"] == "seedsequence"
+    assert {c.seeding for c in seen} == {"seedsequence"}

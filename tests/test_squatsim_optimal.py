@@ -227,3 +227,58 @@ def test_the_parabola_leaves_out_a_probe_that_did_not_converge(monkeypatch):
     monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
     sol = OptimalSolver(task=TASK, config=CONFIG).solve(0.5)
     assert sol.steps == 71 and 66 in tried and 78 not in tried
+
+
+def test_the_grid_is_solved_from_the_middle_out_with_each_step_count_predicted(monkeypatch):
+    """The optimum's step count moves smoothly with omega (70 + 30 omega here): after the
+    middle omega and its first neighbour, each solve starts at the step count the line through
+    its two nearest solved omegas predicts, and needs just that one and its two neighbours."""
+    from squatsim.optimal import OptimalSolution
+
+    tried = []
+
+    def solve_steps(self, k, omega, x0, seed):
+        tried.append((omega, k))
+        best = 70 + 30 * omega
+        return OptimalSolution(omega=omega, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)),
+                               predicted_return=900 + omega - 0.01 * (k - best) ** 2,
+                               converged=True, status="fake", iterations=0, solve_seconds=0.0,
+                               raw=np.zeros(1))
+
+    monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+    grid = [round(0.1 * i, 1) for i in range(11)]
+    solutions = OptimalSolver(task=TASK, config=CONFIG).solve_grid(grid)
+    assert [s.omega for s in solutions] == grid
+    assert [s.steps for s in solutions] == [round(70 + 30 * w) for w in grid]
+    order = list(dict.fromkeys(w for w, _ in tried))
+    assert order == [0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 0.4, 0.3, 0.2, 0.1, 0.0]
+    for w in (0.7, 0.8, 0.9, 1.0, 0.4, 0.3, 0.2, 0.1, 0.0):  # two solved omegas to predict from
+        ks = [k for v, k in tried if v == w]
+        assert ks[0] == round(70 + 30 * w) and len(ks) == 3, (w, ks)
+
+
+@pytest.mark.parametrize("support", ["foot", "thesis"])
+def test_the_compiled_substep_and_its_derivatives_equal_the_interpreted_ones(monkeypatch,
+                                                                            support):
+    """The substep's C code (CasADi's jit, where a compiler is found) does the interpreter's
+    arithmetic: the same values and Jacobians at random states, accelerations and torques."""
+    import casadi as ca
+
+    from squatsim.optimal import _step_functions
+
+    config = OptimalConfig(**{**WELL_POSED_PHYSICS, "support": support})
+    funcs = {}
+    for jit in ("0", "1"):
+        monkeypatch.setenv("SQUATSIM_OPTIMAL_JIT", jit)
+        funcs[jit] = _step_functions.__wrapped__(REFERENCE_BODY, config)[0]
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        args = [rng.uniform(-1, 1, 3) for _ in range(4)]
+        outs = {}
+        for k, f in funcs.items():  # the values, then the Jacobian's blocks
+            values = f.call(args)
+            outs[k] = [np.asarray(ca.DM(v)) for v in values + f.jacobian().call(args + values)]
+        assert len(outs["0"]) == len(outs["1"]) > 1
+        for a, b in zip(outs["0"], outs["1"]):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)

@@ -14,7 +14,6 @@ from comtraj import load_dataset
 from squatsim.analysis import unit_metrics
 from squatsim.compare import training_wall_time
 from squatsim.pool import (
-    SELECTION_SEED_OFFSET,
     pick_policy,
     pool_stages,
     run_selection_unit,
@@ -29,6 +28,7 @@ from squatsim.templates import (
     policy_dir,
     prepare_dataset,
 )
+from squatsim.units import evaluation_seed, selection_seed
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = PRESETS["smoke"].solver
@@ -45,12 +45,16 @@ def test_candidates_are_the_same_trials_neighbours_own_first():
     assert [u.seed for u in select] == [u.seed for u in train] == [u.seed for u in units]
 
 
-def test_selection_episodes_never_reuse_an_evaluation_episode():
-    units = plan_units([round(0.1 * k, 1) for k in range(11)], 20, 0)  # the thesis grid
+@pytest.mark.parametrize("seeding", ["seedsequence", "legacy"])
+def test_selection_episodes_never_reuse_an_evaluation_episode(seeding):
+    units = plan_units([round(0.1 * k, 1) for k in range(11)], 20, 0, seeding=seeding)
     n = PRESETS["thesis"].solver.eval_episodes
-    evaluation = {10_000 + u.seed + i for u in units for i in range(n)}
-    selection = {SELECTION_SEED_OFFSET + u.seed + i for u in units for i in range(n)}
+    evaluation = {evaluation_seed(u, u.omega) + i for u in units for i in range(n)}
+    selection = {selection_seed(u) + i for u in units for i in range(n)}
     assert not evaluation & selection
+    if seeding == "legacy":  # the offsets the committed datasets were made with
+        assert [(evaluation_seed(u, u.omega), selection_seed(u)) for u in units[:2]] == [
+            (10_001, 5_000_001), (10_002, 5_000_002)]
 
 
 def test_pick_prefers_reliable_policies_then_the_higher_return_then_the_own():
@@ -83,13 +87,13 @@ def test_unit_takes_the_neighbour_policy_that_earns_more_of_its_own_reward(
     (unit,) = load_dataset(root).units
     rec = unit.metadata["selection"]
     assert rec["policy_omega"] == 0.0 and rec["policy_seed"] == units[0].seed
-    assert rec["selection_seed"] == SELECTION_SEED_OFFSET + units[1].seed
+    assert rec["selection_seed"] == selection_seed(units[1])
     assert [c["omega"] for c in rec["candidates"]] == [0.1, 0.0]
     assert [c["top_k_return"] for c in rec["candidates"]] == [10.0, 50.0]
     assert unit.metadata["policy"] == "policies/omega_0.00/trial_001/policy.zip"
     assert unit.metadata["learning_curve"] == "policies/omega_0.00/trial_001/learning_curve.csv"
     # evaluated on the unit's own episode seeds, not on the selection episodes
-    assert [e.seed for e in unit.episodes()] == [10_000 + units[1].seed + i
+    assert [e.seed for e in unit.episodes()] == [evaluation_seed(units[1], 0.1) + i
                                                  for i in range(SMOKE.eval_episodes)]
     assert unit_metrics(load_dataset(root))[0]["policy_omega"] == 0.0
     # a tie keeps the unit's own policy

@@ -302,3 +302,21 @@ def test_a_solver_record_without_a_search_is_read_as_the_pattern_searchs():
     with pytest.raises(ValueError, match="config.json: field 'optimal' is .*'pattern'"):
         _refuse_other_settings(Path("config.json"), old, {"optimal": vars(OptimalConfig())},
                                ("optimal",))
+
+
+def test_a_bank_can_observe_each_rise_several_times_in_rows_of_one_group(tmp_path):
+    """``observations=3``: three rows a rise, each with noise of its own, sharing the rise's
+    group; one observation is the bank as before."""
+    from squatsim.reference import bank_from_solutions
+
+    root = _fake_bank(tmp_path / "a", {0: 990.0, 1: 991.0})
+    one = bank_from_solutions(root, seed=3)
+    three = bank_from_solutions(root, seed=3, observations=3)
+    assert len(one) == 2 and len(three) == 6
+    np.testing.assert_array_equal(three.group, [0, 0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(three.omega, np.repeat(one.omega, 3))
+    assert not np.array_equal(three.X[0], three.X[1])  # noise of its own
+    np.testing.assert_allclose(three.X[:3].mean(axis=0), one.X[0], atol=0.02)
+    assert three.meta["observation"]["per_rise"] == 3
+    with pytest.raises(ValueError, match="observations"):
+        bank_from_solutions(root, observations=0)

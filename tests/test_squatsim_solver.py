@@ -19,7 +19,10 @@ SMALL = dict(n_envs=32, n_steps=128, batch_size=1024, curriculum_start=0.5, eval
 @pytest.mark.slow
 def test_ppo_learns_to_stand_from_a_shallow_squat(tmp_path):
     config = SolverConfig(total_steps=200_000, **SMALL)
-    model, result = train_policy(0.5, 0, config, save_path=tmp_path / "policy.zip")
+    # evaluated on the untrained policy's starts below (seeds 10_000 + i), trained and untrained
+    # side by side
+    model, result = train_policy(0.5, 0, config, save_path=tmp_path / "policy.zip",
+                                 eval_seed=10_000)
     untrained = PPO("MlpPolicy", make_vec_env(2, seed=0, omega=0.5, **TASKS["thesis"]), seed=0,
                     device="cpu",
                     policy_kwargs=dict(log_std_init=-1.0))

@@ -124,9 +124,71 @@ def test_close_omegas_get_their_own_policy_folder_and_seed():
     assert a.seed != b.seed
     assert policy_dir(Path("r"), a) != policy_dir(Path("r"), b)
     assert policy_dir(Path("r"), a).parent.name == unit_dir("r", 0.121, 1).parent.name
-    grid = plan_units([0.0, 0.3], 2, base_seed=7)
-    assert [u.seed for u in grid] == [8, 9, 30_008, 30_009]  # the grid keeps its seeds
+    grid = plan_units([0.0, 0.3], 2, base_seed=7, seeding="legacy")
+    assert [u.seed for u in grid] == [8, 9, 30_008, 30_009]  # legacy datasets keep their seeds
     assert policy_dir(Path("r"), grid[2]).parent.name == "omega_0.30"
+    a, b = plan_units([0.121, 0.124], 1, base_seed=0, seeding="legacy")
+    assert a.seed != b.seed
+
+
+def _planned_units(root, monkeypatch, **kw):
+    """The units generate_templates hands its runner (none trained: the runner is faked)."""
+    import squatsim.templates as templates
+
+    seen = []
+
+    def fake_run_units(root_, units, solver, workers, bar, backend):
+        for u in units:
+            seen.append(u)
+            yield u, {"success_rate": 1.0, "wall_time_s": 0.0}
+
+    monkeypatch.setattr(templates, "run_units", fake_run_units)
+    generate_templates(root, preset="smoke", show_progress=False, pool_radius=0, **kw)
+    return seen
+
+
+def test_a_manifest_records_the_seeding_and_a_legacy_one_resumes_with_its_seeds(
+        tmp_path, monkeypatch):
+    from comtraj.seeding import child_seed, omega_key
+    from squatsim.seeds import PURPOSES
+    from squatsim.units import evaluation_seed, selection_seed
+
+    new = tmp_path / "new"
+    units = _planned_units(new, monkeypatch, seed=7, trials=2)
+    assert json.loads((new / "manifest.json").read_text())["config"]["seeding"] == "seedsequence"
+    u = units[1]
+    assert (u.omega, u.trial, u.seeding) == (0.0, 2, "seedsequence")
+    assert u.seed == child_seed(7, PURPOSES["unit"], 2, omega_key(0.0))
+    assert evaluation_seed(u, u.omega) == child_seed(u.seed, PURPOSES["evaluation"])
+    assert selection_seed(u) == child_seed(u.seed, PURPOSES["selection"])
+    assert len({v.seed for v in units}) == len(units)
+    # a manifest without the field was made by the old derivations: a resumed run keeps them
+    legacy = tmp_path / "legacy"
+    _planned_units(legacy, monkeypatch, seed=7)
+    manifest = json.loads((legacy / "manifest.json").read_text())
+    del manifest["config"]["seeding"]
+    (legacy / "manifest.json").write_text(json.dumps(manifest))
+    units = _planned_units(legacy, monkeypatch, seed=7, trials=3)  # (no unit was written)
+    assert [(u.omega, u.trial, u.seed) for u in units] == [
+        (0.0, 1, 8), (0.0, 2, 9), (0.0, 3, 10), (1.0, 1, 100_008), (1.0, 2, 100_009),
+        (1.0, 3, 100_010)]
+    assert evaluation_seed(units[0], 0.0) == 10_008 and selection_seed(units[0]) == 5_000_008
+    config = json.loads((legacy / "manifest.json").read_text())["config"]
+    assert config["seeding"] == "legacy" and config["trials"] == 3
+    config["seeding"] = "random"
+    (legacy / "manifest.json").write_text(json.dumps({**manifest, "config": config}))
+    with pytest.raises(OptionError, match="manifest.json: field 'seeding' is 'random'"):
+        generate_templates(legacy, preset="smoke", show_progress=False, pool_radius=0, seed=7)
+
+
+def test_conditioned_units_evaluate_each_omega_from_its_own_seed():
+    from squatsim.units import evaluation_seed
+
+    (new,) = plan_units([0.121, 0.124], 1, 0, "conditioned")
+    assert evaluation_seed(new, 0.121) != evaluation_seed(new, 0.124)
+    (old,) = plan_units([0.0, 0.3], 1, 7, "conditioned", seeding="legacy")
+    assert old.seed == 500_008  # base + 500_000 + trial
+    assert [evaluation_seed(old, w) for w in (0.0, 0.3)] == [510_008, 510_308]
 
 
 def test_replayed_top_episodes_repeat_their_return_in_their_own_task_only(tmp_path):
