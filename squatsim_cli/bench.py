@@ -344,7 +344,8 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     if len(searches) == 2:
         (_, s1), (_, s2) = singles.items()
         (_, g1), (_, g2) = grids.items()
-        print(f"speed-up of the parabola search over the pattern search: one solution "
+        print(f"speed-up over the baseline (the pattern search, grid from omega 0, derivatives "
+              f"interpreted): one solution "
               f"{s2 / s1:.2f}x, grid {g2 / g1:.2f}x")
     return 0
 
