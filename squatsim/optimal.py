@@ -12,11 +12,13 @@ the env's return equals the solver's objective.
 
 The number of steps is an integer, so the final time is found by a search over it: each
 candidate is solved warm-started from its neighbour, a parabola through a bracket of step counts
-jumps close to the best one, and the best return wins. The solver keeps
-small margins inside the support, friction, load and joint-range limits (``OptimalConfig``), so
-that the simulator's own clipping of the MTP torque never acts on a solution. The substep's
-equations are compiled to C once per body and options where a C compiler is found (CasADi's
-jit; ``SQUATSIM_OPTIMAL_JIT=0`` turns it off): the same arithmetic, evaluated about 4x faster.
+jumps close to the best one, and the best return wins (docs/deviations.md O2: how a warm solve
+predicts its step count, and why a cold solve stops early and is polished if it wins). The
+solver keeps small margins inside the support, friction, load and joint-range limits
+(``OptimalConfig``), so that the simulator's own clipping of the MTP torque never acts on a
+solution. The substep's equations are compiled to C once per body and options where a C
+compiler is found (CasADi's jit; ``SQUATSIM_OPTIMAL_JIT=0`` turns it off): the same arithmetic,
+evaluated about 4x faster.
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ from squatsim.task import SUCCESS, TERMINATION_REASONS, SquatTask, TaskConfig
 FRAME_SKIP = 10
 CONTROL_DT = TIMESTEP * FRAME_SKIP
 _EFFORT_EPS = 1e-3  # smooths |u| at u = 0 (effort_power 1 only)
+#: IPOPT's tolerance for the parabola search's cold solves: from the smooth guess they reach the
+#: return to 1e-4 in about a third of the iterations 1e-6 takes; one that wins is solved again
+ROUGH_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,7 @@ class OptimalSolution:
     iterations: int
     solve_seconds: float
     raw: np.ndarray = field(repr=False)  # the NLP's decision vector (for warm starts)
+    rough: bool = False  # solved to ROUGH_TOL only (a cold start of the parabola search)
 
     @property
     def steps(self) -> int:
@@ -198,6 +204,11 @@ class OptimalSolver:
                         if _better(cand, best):
                             best, improved, generation = cand, True, generation + 1
                             break
+        if best.rough:  # a cold solve won: to the full tolerance, from itself
+            nlp = _problem(self.body, self.task, self.config, best.steps)
+            fine = nlp.run(nlp.resample(best, x0), np.concatenate([[float(omega)], x0]),
+                           float(omega), warm=True)
+            best = fine if fine.converged else best
         if best.converged:
             self.last = best
             self._steps_at.setdefault(x0.tobytes(), {})[float(omega)] = best.steps
@@ -269,9 +280,10 @@ class OptimalSolver:
         params = np.concatenate([[omega], x0])
         inits = ([(nlp.resample(seed, x0), True)] if seed is not None else []) + [
             (nlp.initial_guess(x0), False)]
+        rough = self.config.search == "parabola"
         best = None
         for init, warm in inits:
-            sol = nlp.run(init, params, omega, warm)
+            sol = nlp.run(init, params, omega, warm, rough=rough and not warm)
             if best is None or _better(sol, best):
                 best = sol
             if sol.converged:
@@ -492,16 +504,28 @@ class _Shooting:
         problem = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
         options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                    "ipopt.tol": config.tol, "ipopt.max_iter": config.max_iter,
-                   "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 10}
-        self.solver = ca.nlpsol("squat", "ipopt", problem,
-                                {**options, "ipopt.mu_strategy": "adaptive"})
-        # from a neighbouring solution: start the barrier small and keep the start point, or
-        # IPOPT's default barrier pulls the start away from the optimum it is near (about 40
-        # iterations instead of 50-330 on the omega 0.5 optimum stretched by 1-2 steps)
-        self.warm_solver = ca.nlpsol("squat_warm", "ipopt", problem, {
-            **options, "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3,
-            "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
-            "ipopt.warm_start_mult_bound_push": 1e-6})
+                   "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 10,
+                   "ipopt.acceptable_constr_viol_tol": 1e-6}
+        self.problem = problem
+        self.settings = {  # each IPOPT solver is built when first used
+            "cold": {**options, "ipopt.mu_strategy": "adaptive"},
+            "rough": {**options, "ipopt.tol": max(config.tol, ROUGH_TOL),
+                      "ipopt.mu_strategy": "adaptive"},
+            # from a neighbouring solution: start the barrier small and keep the start point,
+            # or IPOPT's default barrier pulls the start away from the optimum it is near
+            # (about 40 iterations instead of 50-330 on the omega 0.5 optimum stretched by 1-2
+            # steps)
+            "warm": {**options, "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3,
+                     "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
+                     "ipopt.warm_start_mult_bound_push": 1e-6}}
+        self.solvers: dict[str, ca.Function] = {}
+
+    def solver(self, kind: str) -> ca.Function:
+        """The IPOPT solver of ``kind`` ("cold", "rough" or "warm"), built on first use."""
+        if kind not in self.solvers:
+            self.solvers[kind] = ca.nlpsol(f"squat_{kind}", "ipopt", self.problem,
+                                           self.settings[kind])
+        return self.solvers[kind]
 
     def _pack(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Decision vector from states at the control steps (K+1, 3) and torques (K, 3)."""
@@ -536,8 +560,8 @@ class _Shooting:
         return self._pack(q, qd * stretch, u)
 
     def run(self, init: np.ndarray, params: np.ndarray, omega: float,
-            warm: bool = False) -> OptimalSolution:
-        solver = self.warm_solver if warm else self.solver
+            warm: bool = False, rough: bool = False) -> OptimalSolution:
+        solver = self.solver("warm" if warm else "rough" if rough else "cold")
         start = _time.perf_counter()
         out = solver(x0=init, p=params, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
         seconds = _time.perf_counter() - start
@@ -553,7 +577,8 @@ class _Shooting:
             omega=omega, q=q, qd=qd, action=np.clip(controls[:, :3], -1.0, 1.0),
             predicted_return=-float(out["f"]),
             converged=status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"),
-            status=status, iterations=int(stats["iter_count"]), solve_seconds=seconds, raw=raw)
+            status=status, iterations=int(stats["iter_count"]), solve_seconds=seconds, raw=raw,
+            rough=rough and not warm)
 
 
 # -- playing a solution in the simulator -----------------------------------------------------

@@ -282,3 +282,32 @@ def test_the_compiled_substep_and_its_derivatives_equal_the_interpreted_ones(mon
         assert len(outs["0"]) == len(outs["1"]) > 1
         for a, b in zip(outs["0"], outs["1"]):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+
+
+def test_a_rough_cold_solution_that_wins_is_solved_again_to_the_full_tolerance(monkeypatch):
+    """The parabola search's cold solves stop at ROUGH_TOL (they seed the search); when one is
+    the best at the end, it is solved again warm from itself, and that solution is returned."""
+    import squatsim.optimal as optimal
+    from squatsim.optimal import OptimalSolution
+
+    def fake(k, ret, rough, status="fake"):
+        return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)), predicted_return=ret, converged=True,
+                               status=status, iterations=0, solve_seconds=0.0,
+                               raw=np.zeros(1), rough=rough)
+
+    def solve_steps(self, k, omega, x0, seed):  # the best step count is the first, cold one
+        return fake(k, 990.0 - 0.01 * abs(k - 90), rough=seed is None)
+
+    class Polish:
+        def resample(self, sol, x0):
+            return sol.raw
+
+        def run(self, init, params, omega, warm=False, rough=False):
+            assert warm and not rough
+            return fake(90, 990.0001, rough=False, status="polished")
+
+    monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+    monkeypatch.setattr(optimal, "_problem", lambda *args: Polish())
+    sol = OptimalSolver(task=TASK, config=CONFIG).solve(0.5)
+    assert sol.steps == 90 and not sol.rough and sol.status == "polished"
