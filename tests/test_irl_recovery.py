@@ -153,3 +153,13 @@ def test_calibration_takes_one_observation_of_each_rise():
 
     np.testing.assert_array_equal(first_of_groups(np.array([4, 4, 2, 2, 2, 7]), 6), [0, 2, 5])
     np.testing.assert_array_equal(first_of_groups(None, 3), [0, 1, 2])
+    from comtraj import SimulationBank
+
+    rises = synthetic_bank(np.random.default_rng(3).uniform(0, 1, 40), seed=1)
+    rng = np.random.default_rng(4)  # three observations of each rise, rows of its group
+    train = SimulationBank(np.repeat(rises.omega, 3),
+                           np.repeat(rises.X, 3, axis=0) + rng.normal(0, 0.01, (120, 60)),
+                           np.repeat(np.arange(40), 3))
+    test = synthetic_bank(np.linspace(0.05, 0.95, 6), seed=2)
+    res = run_recovery(train, test, replace(PRESETS["smoke"], methods=("kernel",)))
+    assert res.n_fit == 120 and res.calibration["kernel"].n == 40

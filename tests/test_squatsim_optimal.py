@@ -260,18 +260,28 @@ def test_the_grid_is_solved_from_the_middle_out_with_each_step_count_predicted(m
 
 @pytest.mark.parametrize("support", ["foot", "thesis"])
 def test_the_compiled_substep_and_its_derivatives_equal_the_interpreted_ones(monkeypatch,
-                                                                            support):
+                                                                            tmp_path, support):
     """The substep's C code (CasADi's jit, where a compiler is found) does the interpreter's
     arithmetic: the same values and Jacobians at random states, accelerations and torques."""
+    import shutil
+
     import casadi as ca
 
+    import squatsim.optimal as optimal
     from squatsim.optimal import _step_functions
 
     config = OptimalConfig(**{**WELL_POSED_PHYSICS, "support": support})
-    funcs = {}
-    for jit in ("0", "1"):
+    funcs, files = {}, {}
+    for jit in ("0", "1"):  # the jit writes its C code and library where gettempdir says
+        folder = tmp_path / f"jit{jit}"
+        folder.mkdir()
+        monkeypatch.setattr(optimal.tempfile, "gettempdir", lambda folder=folder: str(folder))
         monkeypatch.setenv("SQUATSIM_OPTIMAL_JIT", jit)
         funcs[jit] = _step_functions.__wrapped__(REFERENCE_BODY, config)[0]
+        files[jit] = sorted(p.suffix for p in folder.iterdir())
+    assert files["0"] == []
+    if shutil.which("gcc") or shutil.which("cc"):  # compiled, not silently interpreted
+        assert ".so" in files["1"], files["1"]
     rng = np.random.default_rng(0)
     for _ in range(5):
         args = [rng.uniform(-1, 1, 3) for _ in range(4)]
