@@ -218,6 +218,8 @@ class OptimalSolver:
         """The optimum at each of ``omegas`` (in their order) from one start: the middle omega
         first, then outwards both ways, each solve warm from its neighbour."""
         order = sorted(float(w) for w in omegas)
+        if not order:
+            raise ValueError("solve_grid: give at least one omega")
         mid = len(order) // 2
         done = {order[mid]: self.solve(order[mid], start)}
         for w in order[mid + 1:]:

@@ -306,6 +306,7 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
     task, config = TaskConfig(**WELL_POSED_TASK), OptimalConfig(**WELL_POSED_PHYSICS)
+    jit = os.environ.get("SQUATSIM_OPTIMAL_JIT", "1")  # the user's choice, for the solver
     searches = {"parabola": config}
     if not args.no_baseline:
         searches["pattern (baseline)"] = replace(config, search="pattern")
@@ -313,7 +314,7 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     for name, cfg in searches.items():
         # CPU seconds beside wall seconds: on a shared machine the CPU time is the one-core
         # figure; the baseline interprets the derivatives, as it did (squatsim.optimal._compiled)
-        os.environ["SQUATSIM_OPTIMAL_JIT"] = "1" if cfg.search == "parabola" else "0"
+        os.environ["SQUATSIM_OPTIMAL_JIT"] = jit if cfg.search == "parabola" else "0"
         t0, c0 = time.perf_counter(), _cpu_seconds()
         sol = OptimalSolver(task=task, config=cfg).solve(args.omega)
         wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
@@ -322,7 +323,7 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
               f"{cpu:6.1f} s CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, "
               f"return {sol.predicted_return:.4f}, {sol.status})")
     for name, cfg in searches.items():
-        os.environ["SQUATSIM_OPTIMAL_JIT"] = "1" if cfg.search == "parabola" else "0"
+        os.environ["SQUATSIM_OPTIMAL_JIT"] = jit if cfg.search == "parabola" else "0"
         solver = OptimalSolver(task=task, config=cfg)
         t0, c0 = time.perf_counter(), _cpu_seconds()
         # the parabola search solves the grid from its middle out (OptimalSolver.solve_grid);

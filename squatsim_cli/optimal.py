@@ -202,6 +202,8 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     args = parser.parse_args(argv)
     if args.n < 1:
         parser.error(f"--n must be >= 1, got {args.n}")
+    if args.observations < 1:
+        parser.error(f"--observations must be >= 1, got {args.observations}")
     window = _bank_window(parser, args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from squatsim.reference import bank_from_solutions, solution_files, solve_bank

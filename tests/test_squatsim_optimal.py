@@ -256,6 +256,8 @@ def test_the_grid_is_solved_from_the_middle_out_with_each_step_count_predicted(m
     for w in (0.7, 0.8, 0.9, 1.0, 0.4, 0.3, 0.2, 0.1, 0.0):  # two solved omegas to predict from
         ks = [k for v, k in tried if v == w]
         assert ks[0] == round(70 + 30 * w) and len(ks) == 3, (w, ks)
+    with pytest.raises(ValueError, match="at least one omega"):
+        OptimalSolver(task=TASK, config=CONFIG).solve_grid([])
 
 
 @pytest.mark.parametrize("support", ["foot", "thesis"])

@@ -270,6 +270,7 @@ def test_bank_records_its_rise_window_and_recorded_trials_are_timed_alike(tmp_pa
 @pytest.mark.parametrize("args,message", [
     (["--rise-onset", "0.6"], "--rise-onset must be in (0, 0.5), got 0.6"),
     (["--bank-file", "../x.npz"], "--bank-file must be a file name ending in .npz"),
+    (["--observations", "0"], "--observations must be >= 1, got 0"),
 ])
 def test_bank_timing_options_are_checked(tmp_path, args, message):
     proc = subprocess.run([sys.executable, "-m", "squatsim_cli", "optimal", "bank", "--n", "1",
