@@ -1,10 +1,11 @@
 """The reference optimal-control solver: the optimum of the squat-to-stand task, by IPOPT.
 
 For a given omega, body and start state it finds the normalised torques that maximise the env's
-own return, by direct multiple shooting with CasADi and IPOPT on the env's own discrete
-dynamics: one shooting interval per control step (20 ms, torque held), integrated in the
-simulator's ten 2 ms semi-implicit Euler substeps with the push recomputed every substep
-(:mod:`squatsim.dynamics`, checked against MuJoCo). The running reward of each step is the
+own return, with CasADi and IPOPT on the env's own discrete dynamics: the torque held for each
+20 ms control step, the simulator's ten 2 ms semi-implicit Euler substeps a step with the push
+recomputed every substep (:mod:`squatsim.dynamics`, checked against MuJoCo), and the joint
+angles at every substep the NLP's variables (semi-implicit Euler makes the velocities their
+differences). The running reward of each step is the
 task's (:class:`~squatsim.task.TaskConfig`) on the state after the step, the last step earns the
 success reward, and the same joint ranges, head rule, foot support and success rule are
 constraints. So :func:`replay` of a solution in the real simulator reproduces it open loop, and
@@ -18,7 +19,8 @@ solver keeps small margins inside the support, friction, load and joint-range li
 (``OptimalConfig``), so that the simulator's own clipping of the MTP torque never acts on a
 solution. The substep's equations are compiled to C once per body and options where a C
 compiler is found (CasADi's jit; ``SQUATSIM_OPTIMAL_JIT=0`` turns it off): the same arithmetic,
-evaluated about 4x faster.
+evaluated about 4x faster; the libraries are kept for the next process
+(:mod:`squatsim.compile_cache`).
 """
 
 from __future__ import annotations
@@ -33,10 +35,12 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
 from comtraj.files import atomic_file
 from squatsim.batch import DEFAULT_START_HIP, DEFAULT_START_KNEE, SquatBatch, StartConfig
 from squatsim.body import REFERENCE_BODY, BodyModel
+from squatsim.compile_cache import cached_compiler
 from squatsim.dynamics import (
     GRAVITY,
     chain_terms,
@@ -52,6 +56,8 @@ _EFFORT_EPS = 1e-3  # smooths |u| at u = 0 (effort_power 1 only)
 #: IPOPT's tolerance for the parabola search's cold solves: from the smooth guess they reach the
 #: return to 1e-4 in about a third of the iterations 1e-6 takes; one that wins is solved again
 ROUGH_TOL = 1e-4
+#: the parabola search's first probes from a cold solve, steps to each side (O2)
+COLD_STRIDE = 4
 
 
 @dataclass(frozen=True)
@@ -187,7 +193,7 @@ class OptimalSolver:
 
         best = attempt(steps, guess)
         if parabola:
-            best = self._bracket(best, 8 if guess is None else 1, attempt, max_steps)
+            best = self._bracket(best, COLD_STRIDE if guess is None else 1, attempt, max_steps)
             strides = (1,)
         else:
             strides = (8, 4, 2, 1) if guess is None else (2, 1)
@@ -383,9 +389,11 @@ def _step_functions(body: BodyModel, config: OptimalConfig) -> tuple[ca.Function
     compiler is found (:func:`_compiled`), built once for all step counts."""
     limits = np.array(body.torque_limits)
     weight = sum(s.mass for s in body.segments) * GRAVITY
-    # one 2 ms substep of the simulator: the accelerations are variables, tied to the state
-    # by the equations of motion, and semi-implicit Euler carries the state to the next one
-    q, qd, qdd, u = (ca.SX.sym(name, 3) for name in ("q", "qd", "qdd", "u"))
+    # one 2 ms substep of the simulator, from the state and the next velocity: semi-implicit
+    # Euler's accelerations are the velocity's change over the substep, tied to the state by
+    # the equations of motion
+    q, qd, qd_next, u = (ca.SX.sym(name, 3) for name in ("q", "qd", "qd_next", "u"))
+    qdd = (qd_next - qd) / TIMESTEP
     tau = u * limits
     terms = chain_terms(body, [q[i] for i in range(3)], [qd[i] for i in range(3)],
                         config.perturbation_gain, backward_only=config.backward_push,
@@ -402,23 +410,33 @@ def _step_functions(body: BodyModel, config: OptimalConfig) -> tuple[ca.Function
             mu = config.friction * (1.0 - config.friction_margin)
             limits_g += [mu * fz - fx, mu * fz + fx]
         outputs.append(ca.vertcat(*limits_g))
-    substep = _compiled("substep", [q, qd, qdd, u], outputs)
+    substep = _compiled("substep", [q, qd, qd_next, u], outputs)
     view = ca.Function("view", [q, qd], [ca.vertcat(*terms.com), ca.vertcat(*terms.com_vel),
                                         terms.head_z])
     return substep, view
 
 
+def forget_built() -> None:
+    """Drop the built step functions and NLPs: the next solve builds (and compiles, or takes
+    from the compiler cache) them again, as a new process does (for timing)."""
+    _step_functions.cache_clear()
+    _problem.cache_clear()
+
+
 def _compiled(name: str, inputs: list, outputs: list) -> ca.Function:
     """``ca.Function(name, inputs, outputs)`` as C code that CasADi's jit compiles, derivatives
-    too: about 4x faster to evaluate, the same arithmetic. Without a compiler (``gcc`` or
-    ``cc``), with ``SQUATSIM_OPTIMAL_JIT=0``, or if compiling fails, the function interpreted."""
+    too: about 4x faster to evaluate, the same arithmetic. Each library is compiled once per
+    machine and kept (:mod:`squatsim.compile_cache`, ``SQUATSIM_JIT_CACHE``). Without a
+    compiler (``gcc`` or ``cc``), with ``SQUATSIM_OPTIMAL_JIT=0``, or if compiling fails, the
+    function interpreted."""
     compiler = shutil.which("gcc") or shutil.which("cc")
     if compiler is not None and os.environ.get("SQUATSIM_OPTIMAL_JIT", "1") != "0":
         try:
             # the C file and library in the temporary folder, removed with the function
             return ca.Function(name, inputs, outputs, {
                 "jit": True, "compiler": "shell", "jit_cleanup": True, "jit_name": name,
-                "jit_options": {"compiler": compiler, "flags": ["-O1"], "verbose": False,
+                "jit_options": {"compiler": cached_compiler(compiler), "flags": ["-O1"],
+                                "verbose": False,
                                 "directory": tempfile.gettempdir()}})
         except RuntimeError:
             pass
@@ -435,22 +453,22 @@ class _Shooting:
         h_stand = standing_com_height(body)
         substep, view = _step_functions(body, config)
 
-        # decision vector: per substep j [q, qd, qdd] (9), then the final state (6), then per
-        # control step [u (3), safety shortfall after the step (1)]
-        width, n_sub = 9, steps * FRAME_SKIP
-        w = ca.MX.sym("w", width * n_sub + 6 + 4 * steps)
+        # decision vector: the positions at every substep (3 each, the start's included),
+        # then per control step [u (3), safety shortfall after the step (1)]; semi-implicit
+        # Euler makes each velocity the positions' difference over its substep and each
+        # acceleration the velocities' (deviation O1)
+        n_sub = steps * FRAME_SKIP
+        n_q = 3 * (n_sub + 1)
+        w = ca.MX.sym("w", n_q + 4 * steps)
         p = ca.MX.sym("p", 7)  # omega, x0 (6)
         omega = p[0]
-        blocks = ca.reshape(w[: width * n_sub], width, n_sub)
-        end = w[width * n_sub: width * n_sub + 6]
-        Q = ca.horzcat(blocks[0:3, :], end[0:3])
-        QD = ca.horzcat(blocks[3:6, :], end[3:6])
-        QDD = blocks[6:9, :]
-        controls = ca.reshape(w[width * n_sub + 6: width * n_sub + 6 + 4 * steps], 4, steps)
+        Q = ca.reshape(w[:n_q], 3, n_sub + 1)
+        QD = ca.horzcat(p[4:7], (Q[:, 1:] - Q[:, :-1]) / TIMESTEP)
+        controls = ca.reshape(w[n_q:], 4, steps)
         U, S = controls[0:3, :], controls[3, :]
         U_sub = ca.repmat(U, FRAME_SKIP, 1)
         U_sub = ca.reshape(U_sub, 3, n_sub)  # each control step's torque for its ten substeps
-        sub_out = substep.map(n_sub)(Q[:, :-1], QD[:, :-1], QDD, U_sub)
+        sub_out = substep.map(n_sub)(Q[:, :-1], QD[:, :-1], QD[:, 1:], U_sub)
         after = slice(FRAME_SKIP, None, FRAME_SKIP)  # the states after each control step
         com, vel, head = view.map(steps)(Q[:, after], QD[:, after])
 
@@ -463,10 +481,7 @@ class _Shooting:
             ubg.append(np.full(expr.shape[0], high))
 
         constrain(Q[:, 0] - p[1:4], 0.0, 0.0)
-        constrain(QD[:, 0] - p[4:7], 0.0, 0.0)
         constrain(sub_out[0], 0.0, 0.0)
-        constrain(QD[:, 1:] - QD[:, :-1] - TIMESTEP * QDD, 0.0, 0.0)
-        constrain(Q[:, 1:] - Q[:, :-1] - TIMESTEP * QD[:, 1:], 0.0, 0.0)
         if config.support == "foot":
             constrain(sub_out[1], 0.0, np.inf)
         constrain(head - task.head_fail_fraction * body.height - 0.01, 0.0, np.inf)
@@ -494,20 +509,21 @@ class _Shooting:
         q_low = rules.q_low + config.range_margin
         q_high = rules.q_high - config.range_margin
         # the env checks the joint ranges after each control step; the substeps between are free
-        sub_low = np.tile(np.concatenate([[-np.inf] * 9]), (n_sub, 1))
+        sub_low = np.full((n_sub + 1, 3), -np.inf)
         sub_high = -sub_low
-        sub_low[FRAME_SKIP::FRAME_SKIP, :3], sub_high[FRAME_SKIP::FRAME_SKIP, :3] = q_low, q_high
-        self.lbw = np.concatenate([sub_low.ravel(), q_low, [-np.inf] * 3,
-                                   np.tile([-1.0, -1.0, -1.0, 0.0], steps)])
-        self.ubw = np.concatenate([sub_high.ravel(), q_high, [np.inf] * 3,
-                                   np.tile([1.0, 1.0, 1.0, np.inf], steps)])
+        sub_low[FRAME_SKIP::FRAME_SKIP], sub_high[FRAME_SKIP::FRAME_SKIP] = q_low, q_high
+        self.lbw = np.concatenate([sub_low.ravel(), np.tile([-1.0, -1.0, -1.0, 0.0], steps)])
+        self.ubw = np.concatenate([sub_high.ravel(), np.tile([1.0, 1.0, 1.0, np.inf], steps)])
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
-        self.width, self.n_sub = width, n_sub
+        self.n_sub, self.n_q = n_sub, n_q
         problem = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
         options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                    "ipopt.tol": config.tol, "ipopt.max_iter": config.max_iter,
                    "ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 10,
-                   "ipopt.acceptable_constr_viol_tol": 1e-6}
+                   "ipopt.acceptable_constr_viol_tol": 1e-6,
+                   # MUMPS's workspace estimate plus 100 % (IPOPT's default is 1000 %): the
+                   # smaller allocation saves the system time of zeroing it each factorization
+                   "ipopt.mumps_mem_percent": 100}
         self.problem = problem
         self.settings = {  # each IPOPT solver is built when first used
             "cold": {**options, "ipopt.mu_strategy": "adaptive"},
@@ -530,15 +546,12 @@ class _Shooting:
         return self.solvers[kind]
 
     def _pack(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Decision vector from states at the control steps (K+1, 3) and torques (K, 3)."""
-        src = np.arange(self.k + 1) * FRAME_SKIP
-        dst = np.arange(self.n_sub + 1)
-        qs = np.column_stack([np.interp(dst, src, q[:, j]) for j in range(3)])
-        qds = np.column_stack([np.interp(dst, src, qd[:, j]) for j in range(3)])
-        qdds = np.diff(qds, axis=0) / TIMESTEP
-        blocks = np.column_stack([qs[:-1], qds[:-1], qdds])
-        return np.concatenate([blocks.ravel(), qs[-1], qds[-1],
-                               np.column_stack([u, np.ones(self.k)]).ravel()])
+        """Decision vector from states at the control steps (K+1, 3) and torques (K, 3): the
+        positions between by the cubic through the states."""
+        src = np.arange(self.k + 1) * FRAME_SKIP * TIMESTEP
+        dst = np.arange(self.n_sub + 1) * TIMESTEP
+        qs = CubicHermiteSpline(src, q, qd, axis=0)(dst)
+        return np.concatenate([qs.ravel(), np.column_stack([u, np.ones(self.k)]).ravel()])
 
     def initial_guess(self, x0: np.ndarray) -> np.ndarray:
         """A smooth rise in joint space from the start to upright over the steps."""
@@ -569,11 +582,10 @@ class _Shooting:
         seconds = _time.perf_counter() - start
         stats = solver.stats()
         raw = np.asarray(out["x"]).ravel()
-        n = self.width * self.n_sub
-        blocks = raw[:n].reshape(self.n_sub, self.width)[::FRAME_SKIP]
-        q = np.vstack([blocks[:, 0:3], raw[n:n + 3]])
-        qd = np.vstack([blocks[:, 3:6], raw[n + 3:n + 6]])
-        controls = raw[n + 6: n + 6 + 4 * self.k].reshape(self.k, 4)
+        qs = raw[:self.n_q].reshape(self.n_sub + 1, 3)
+        qds = np.vstack([params[4:7], np.diff(qs, axis=0) / TIMESTEP])
+        q, qd = qs[::FRAME_SKIP], qds[::FRAME_SKIP]
+        controls = raw[self.n_q:].reshape(self.k, 4)
         status = str(stats["return_status"])
         return OptimalSolution(
             omega=omega, q=q, qd=qd, action=np.clip(controls[:, :3], -1.0, 1.0),

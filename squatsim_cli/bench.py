@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -280,6 +282,9 @@ measured for the solver's search over the step count (OptimalConfig.search "para
 side by side, for its baseline, the pattern search ("pattern"), with the optimum each reached.
 The search's derivatives are compiled to C where a compiler is found (squatsim.optimal,
 SQUATSIM_OPTIMAL_JIT), the baseline's interpreted as before; the CPU time counts the compiler's.
+The search's single solution is timed twice, in a new process's state: first compiling into an
+empty cache, as on a machine's first run, then with the libraries that run kept
+(squatsim.compile_cache); the grid runs on the cache.
 Every grid solution is replayed in the simulator, so the printout also says whether each one
 stands up and how far its replayed return is from the solver's.
 
@@ -301,7 +306,7 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         help="skip the pattern search's figures (about 7 min)")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from squatsim.optimal import OptimalConfig, OptimalSolver, replay
+    from squatsim.optimal import OptimalConfig, OptimalSolver, forget_built, replay
     from squatsim.reference import GRID
     from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
@@ -311,15 +316,20 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     if not args.no_baseline:
         searches["pattern (baseline)"] = replace(config, search="pattern")
     singles, grids = {}, {}
-    for name, cfg in searches.items():
+    os.environ["SQUATSIM_JIT_CACHE"] = tempfile.mkdtemp(prefix="squatsim-bench-jit-")
+    runs = [("parabola", "compiling", config), ("parabola", "compiled code cached", config)]
+    runs += [(name, "", cfg) for name, cfg in searches.items() if name != "parabola"]
+    for name, how, cfg in runs:
         # CPU seconds beside wall seconds: on a shared machine the CPU time is the one-core
         # figure; the baseline interprets the derivatives, as it did (squatsim.optimal._compiled)
         os.environ["SQUATSIM_OPTIMAL_JIT"] = jit if cfg.search == "parabola" else "0"
+        forget_built()  # as in a new process: built (and compiled) again
         t0, c0 = time.perf_counter(), _cpu_seconds()
         sol = OptimalSolver(task=task, config=cfg).solve(args.omega)
         wall, cpu = time.perf_counter() - t0, _cpu_seconds() - c0
         singles[name] = cpu
-        print(f"{name}: one solution (omega {args.omega}, cold start): {wall:6.1f} s wall, "
+        label = f"{name}, {how}" if how else name
+        print(f"{label}: one solution (omega {args.omega}, cold start): {wall:6.1f} s wall, "
               f"{cpu:6.1f} s CPU   target 10 s   ratio {cpu / 10:.2f}x  ({sol.steps} steps, "
               f"return {sol.predicted_return:.4f}, {sol.status})")
     for name, cfg in searches.items():
@@ -346,8 +356,9 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         (_, s1), (_, s2) = singles.items()
         (_, g1), (_, g2) = grids.items()
         print(f"speed-up over the baseline (the pattern search, grid from omega 0, derivatives "
-              f"interpreted): one solution "
+              f"interpreted): one solution (compiled code cached) "
               f"{s2 / s1:.2f}x, grid {g2 / g1:.2f}x")
+    shutil.rmtree(os.environ["SQUATSIM_JIT_CACHE"], ignore_errors=True)
     return 0
 
 

@@ -8,12 +8,23 @@
   (bank i: ``synthetic_bank(rng.random(sizes[i]), seed=i + 1)``), built once per session.
 * ``trend_episodes(omega, ...)``: the episodes of one template unit whose lean (and torque) fall
   with omega by a known trend.
+* ``jit_cache`` (used by every test): the optimal solver's compiled libraries go to a folder of
+  the session (``SQUATSIM_JIT_CACHE``), not the user's cache.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def jit_cache(tmp_path_factory):
+    """The optimal solver's compiled libraries in a folder of the session, not the user's."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv("SQUATSIM_JIT_CACHE", str(tmp_path_factory.mktemp("jit-cache")))
+    yield
+    patch.undo()
 
 
 @pytest.fixture(scope="session")

@@ -208,25 +208,26 @@ def test_the_parabola_search_finds_the_best_step_count_in_fewer_solves(monkeypat
 
 
 def test_the_parabola_leaves_out_a_probe_that_did_not_converge(monkeypatch):
-    """Below 70 steps the solves fail (as a far probe from a poor seed does): the parabola is
-    not drawn through a failed probe's return, so the search does not jump to its vertex
-    (78 here) and walks from 74 down to the best step count, 71."""
+    """Below 72 steps the solves fail (as a far probe from a poor seed does): the parabola is
+    not drawn through a failed probe's return (at 70), so the search does not jump to its
+    vertex (82 here) and walks from 78 down to the best step count, 73."""
     from squatsim.optimal import OptimalSolution
 
     tried = []
 
     def solve_steps(self, k, omega, x0, seed):
         tried.append(k)
-        ok = k >= 70
+        ok = k >= 72
         return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
                                action=np.zeros((k, 3)),
-                               predicted_return=989.89 - 0.001 * (k - 71) ** 2 if ok else -2772.0,
+                               predicted_return=989.89 - 0.001 * (k - 73) ** 2 if ok else -2772.0,
                                converged=ok, status="fake", iterations=0, solve_seconds=0.0,
                                raw=np.zeros(1))
 
     monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
     sol = OptimalSolver(task=TASK, config=CONFIG).solve(0.5)
-    assert sol.steps == 71 and 66 in tried and 78 not in tried
+    assert tried[:4] == [90, 86, 78, 70]
+    assert sol.steps == 73 and 82 not in tried
 
 
 def test_the_grid_is_solved_from_the_middle_out_with_each_step_count_predicted(monkeypatch):
