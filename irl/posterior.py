@@ -41,7 +41,9 @@ N_CELLS = 200
 NPE_FORMAT = "irl-npe"
 NPE_VERSION = 1
 THESIS_GRID = tuple(round(0.1 * i, 1) for i in range(11))
-LOG_K_GRID = tuple(float(2.0 ** (i / 2)) for i in range(0, 27))  # 1 ... 8192, half-octaves
+#: 1 ... 8192 in eighth-octaves: a step in k scales the posterior's width by about 4 %
+#: (half-octaves, 19 %, left the log-score optimum between grid points, docs/deviations.md B5)
+LOG_K_GRID = tuple(float(2.0 ** (i / 8)) for i in range(0, 105))
 
 
 # ---------------------------------------------------------------------------------------------
