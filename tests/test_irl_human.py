@@ -201,10 +201,11 @@ def test_flagged_trial_listed_but_left_out_of_subject_mean(setup, tmp_path, caps
     assert all(float(r["misspec_p"]) < 0.01 for r in odd_rows)
     a = {r["method"]: r for r in csv.DictReader((base_out / "omega_estimates.csv").open())}
     b = {r["method"]: r for r in csv.DictReader((out / "omega_estimates.csv").open())}
-    for m in ("IRL-TM", "IRL-DANN"):
+    for m in ("IRL-TM", "IRL-DANN"):  # the same trials, computed in another batch: equal to
+        # rounding, and the CSV's sixth decimal may round either way (1.5e-6: one unit of it)
         assert b[m]["n_trials"] == "4" and b[m]["n_flagged"] == "1"
-        assert float(b[m]["omega_mean"]) == pytest.approx(float(a[m]["omega_mean"]), abs=1e-6)
-        assert float(b[m]["ci90_low"]) == pytest.approx(float(a[m]["ci90_low"]), abs=1e-6)
+        for key in ("omega_mean", "ci90_low"):
+            assert float(b[m][key]) == pytest.approx(float(a[m][key]), abs=1.5e-6), (m, key)
 
 
 def test_bank_option_and_bad_bank(setup, tmp_path, capsys):

@@ -80,10 +80,13 @@ def test_one_conditioned_policy_stands_up_at_both_ends_and_fills_a_bank(tmp_path
     model, curve, wall = train_conditioned_policy(
         0, config, save_path=root / "policies" / "conditioned" / "trial_001" / "policy.zip")
     assert wall > 0 and curve[-1]["start_depth"] == 1.0
+    # this policy stands up in about 80 % of stochastic episodes at either end (0.7-0.9 over
+    # five seeds of 20 episodes, so 20 episodes against 0.8 was a coin flip): 100 episodes,
+    # standard error 0.04, against 0.65
     for w in (0.0, 1.0):
-        episodes = evaluate_policy(model, w, 20, seed=7, env_kwargs=conditioned_env_kwargs(config),
-                                   deterministic=False)
-        assert np.mean([e.success for e in episodes]) >= 0.8, w
+        episodes = evaluate_policy(model, w, 100, seed=7,
+                                   env_kwargs=conditioned_env_kwargs(config), deterministic=False)
+        assert np.mean([e.success for e in episodes]) >= 0.65, w
     # one omega per episode, from the saved policy, into a simulation bank
     omegas = np.linspace(0.0, 1.0, 24)
     bank = simulate_bank(root, omegas, seed=3)
