@@ -20,16 +20,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: the cache folder, unless ``SQUATSIM_JIT_CACHE`` names another ("0": no cache)
-DEFAULT_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "squatsim" / "jit"
-
 
 def cache_folder() -> Path | None:
-    """Where compiled libraries are kept (``SQUATSIM_JIT_CACHE``; None when it is "0")."""
+    """Where compiled libraries are kept: ``SQUATSIM_JIT_CACHE`` (None when it is "0"), else
+    ``squatsim/jit`` in the user's cache folder (``XDG_CACHE_HOME`` or ``~/.cache``)."""
     value = os.environ.get("SQUATSIM_JIT_CACHE", "")
     if value == "0":
         return None
-    return Path(value) if value else DEFAULT_CACHE
+    if value:
+        return Path(value)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "squatsim" / "jit"
 
 
 def cached_compiler(compiler: str) -> str:

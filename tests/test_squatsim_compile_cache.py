@@ -12,9 +12,11 @@ from squatsim.compile_cache import cache_folder, cached_compiler
 FAKE = """#!/bin/sh
 echo "$@" >> {log}
 for a; do case $a in *.c) src=$a;; esac; out=$a; done
-grep -q error "$src" && exit 1
 {{ cat "$src"; echo "$@"; }} > "$out"
-"""  # writes its arguments into the library: a copy from the cache names the first output
+grep -q error "$src" && exit 1
+exit 0
+"""  # writes its arguments into the library (a copy from the cache names the first output);
+# a source with "error" fails after writing a partial library, as a compiler can
 
 
 def _fake_compiler(tmp_path):
