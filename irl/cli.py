@@ -1,6 +1,9 @@
-"""Entry points of ``squatsim irl``, ``squatsim human``, ``squatsim recovery`` and
-``squatsim bench irl`` (and of ``scripts/evaluate_irl.py``, ``scripts/evaluate_human.py``,
-``scripts/recovery.py`` and ``scripts/bench_irl.py``, which only call these).
+"""Entry points of ``squatsim irl``, ``squatsim recovery`` and ``squatsim bench irl`` (and of
+``scripts/evaluate_irl.py``, ``scripts/recovery.py`` and ``scripts/bench_irl.py``, which only
+call these), and the parts of ``squatsim human`` that need no simulator: its options
+(:func:`human_parser`), the evaluation on one bank (:func:`evaluate_human`) and on a bank per
+group of files (:func:`evaluate_human_groups`); ``squatsim_cli.human`` composes them with the
+banks of each subject's own body.
 
 ``evaluate_irl`` and ``evaluate_human`` are the first two as functions of keyword arguments
 (what ``squatsim demo`` calls)."""
@@ -96,9 +99,15 @@ def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "fast",
 
 def evaluate_human_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     """Estimate omega per trial and per subject from COM CSV files."""
+    p = human_parser(prog, evaluate_human_main)
+    return evaluate_human(**human_options(p, p.parse_args(argv)))
+
+
+def human_parser(prog: str | None, function) -> argparse.ArgumentParser:
+    """The options of ``squatsim human`` (``function``'s docstring gives the description)."""
     from irl.study import PRESETS
 
-    p = _parser(prog, evaluate_human_main,
+    p = _parser(prog, function,
                 "squatsim human data/demo-subjects/*.csv --templates data/templates-optimal "
                 "--model runs/irl/irl_dann.pt --out runs/subjects")
     p.add_argument("files", nargs="+", type=Path, help="subject CSV files")
@@ -128,14 +137,18 @@ def evaluate_human_main(argv: Sequence[str] | None = None, prog: str | None = No
                    help="give every method the trial's rise duration too (movement onset to "
                         "95 %% of the rise); needs a --bank with durations, e.g. from "
                         "scripts/optimal_bank.py")
-    a = p.parse_args(argv)
+    return p
+
+
+def human_options(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`evaluate_human` from ``p``'s parsed options ``a``."""
     if not 0 < a.alpha < 1:
         p.error(f"--alpha must be in (0, 1), got {a.alpha}")
     methods = [m.strip() for m in a.methods.split(",") if m.strip()]
-    return evaluate_human(a.files, a.templates, a.out, model=a.model, methods=methods,
-                          units=a.units, forward_sign=a.forward_sign, truth=a.truth,
-                          augment=a.augment, preset_name=a.preset, seed=a.seed, bank=a.bank,
-                          npe=a.npe, alpha=a.alpha, timing=a.timing)
+    return dict(files=a.files, templates=a.templates, out=a.out, model=a.model, methods=methods,
+                units=a.units, forward_sign=a.forward_sign, truth=a.truth, augment=a.augment,
+                preset_name=a.preset, seed=a.seed, bank=a.bank, npe=a.npe, alpha=a.alpha,
+                timing=a.timing)
 
 
 def evaluate_human(files: Sequence[Path], templates: Path, out: Path, *,
@@ -167,6 +180,65 @@ def evaluate_human(files: Sequence[Path], templates: Path, out: Path, *,
     if res.outputs:
         print("wrote " + ", ".join(str(v) for v in res.outputs.values()))
     return res.exit_code
+
+
+def evaluate_human_groups(groups: Sequence[tuple[str, Sequence[Path], Path]], templates: Path,
+                          out: Path, *, failed: Sequence[str] = (),
+                          methods: Sequence[str] = ("tm", "dann"), units: str = "m",
+                          forward_sign: int = 1, truth: Path | None = None,
+                          preset_name: str = "fast", seed: int = 0,
+                          alpha: float = 0.01) -> int:
+    """``squatsim human`` with a bank per group of files: each ``(label, files, bank)`` is
+    evaluated as by :func:`evaluate_human` with ``--bank bank --timing`` (every estimator fitted
+    on that group's bank), its outputs in ``out/label``; the rows of all groups go to
+    ``out/omega_estimates.csv``, ``omega_per_trial.csv`` and ``omega_table.md``. ``failed``:
+    messages of files the caller could not place (said again in the summary; exit status 1).
+    A group whose bank or templates cannot be used is reported and skipped."""
+    from irl._torch import single_thread
+    from irl.human import (
+        METHOD_NAMES,
+        FatalError,
+        HumanResult,
+        evaluate_subjects,
+        read_truth,
+        write_tables,
+    )
+    from irl.study import preset
+
+    single_thread()
+    try:
+        known = read_truth(truth) if truth else None
+    except FatalError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    total = HumanResult(failed=list(failed))
+    for label, files, bank in groups:
+        print(f"== {label}: {len(files)} file(s), bank {bank}", flush=True)
+        try:
+            res = evaluate_subjects(
+                [Path(f) for f in files], Path(templates), Path(out) / label,
+                methods=list(methods), units=units, forward_sign=forward_sign, truth=known,
+                config=preset(preset_name), seed=seed, bank_path=bank, alpha=alpha,
+                timing=True)
+        except FatalError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            total.failed.append(str(exc))
+            continue
+        total.failed += res.failed
+        total.per_trial += res.per_trial
+        total.per_subject += res.per_subject
+    if total.per_subject:
+        table = write_tables(total, Path(out), [METHOD_NAMES[m] for m in methods], truth=known,
+                             alpha=alpha, test="per bank", synthetic=False,
+                             note=" Each subject's estimators are fitted on the bank of its own "
+                                  "body (given the rise duration too); its outputs are in "
+                                  "OUT/<subject>.")
+        print(f"\nall subjects:\n{table}")
+    n_ok = len({r["file"] for r in total.per_trial})
+    print(f"{n_ok} file(s) evaluated, {len(total.failed)} failed")
+    if total.outputs:
+        print("wrote " + ", ".join(str(v) for v in total.outputs.values()))
+    return total.exit_code
 
 
 def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:

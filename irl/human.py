@@ -312,6 +312,20 @@ def _write_outputs(res: HumanResult, out: Path, ds: TemplateDataset,
                    synthetic: bool, log) -> None:
     """``omega_estimates.csv``, ``omega_per_trial.csv``, ``omega_table.md`` (also logged) and
     ``human_<method>.png`` in ``out``, recorded in ``res.outputs``."""
+    table = write_tables(res, out, [METHOD_NAMES[m] for m in plot_items], truth=truth,
+                         alpha=alpha, test=test, synthetic=synthetic)
+    om, T, S = ds.templates(return_std=True)
+    for m, items in plot_items.items():
+        res.outputs[f"plot_{m}"] = plots.human_over_templates(
+            items, om, T, S, out / f"human_{m}.png", method=METHOD_NAMES[m],
+            synthetic_templates=synthetic)
+    log(table)
+
+
+def write_tables(res: HumanResult, out: Path, methods: list[str], *, truth, alpha: float,
+                 test: str, synthetic: bool, note: str = "") -> str:
+    """``omega_estimates.csv``, ``omega_per_trial.csv`` and ``omega_table.md`` of ``res``'s rows
+    in ``out`` (recorded in ``res.outputs``); returns the table (``methods``: display names)."""
     out.mkdir(parents=True, exist_ok=True)
     cols = ["subject", "n_trials", "method", "omega_mean", "omega_std", "n_flagged",
             "posterior_mean", "ci90_low", "ci90_high"]
@@ -323,21 +337,16 @@ def _write_outputs(res: HumanResult, out: Path, ds: TemplateDataset,
         out / "omega_per_trial.csv", res.per_trial,
         ["subject", "trial", "file", "method", "omega", "posterior_mean", "posterior_map",
          "ci90_low", "ci90_high", "misspec_stat", "misspec_p", "flagged"], float_format="{:.6f}")
-    table = markdown_table(res.per_subject, [METHOD_NAMES[m] for m in plot_items], truth=truth)
+    table = markdown_table(res.per_subject, methods, truth=truth)
     table += (f"\n\nPosterior: mean [90 % credible interval] of the product of the unflagged "
               f"trials' posteriors (IRL-TM: kernel posterior; IRL-DANN: NPE). Flagged: trials "
               f"with p < {alpha:g} in the test '{test}'; they are left out of the subject's "
-              f"estimates (see omega_per_trial.csv).")
+              f"estimates (see omega_per_trial.csv).{note}")
     if synthetic:
         table = "_Templates: SYNTHETIC data (irl.synthetic)._\n\n" + table
     (out / "omega_table.md").write_text(table + "\n")
     res.outputs["table"] = out / "omega_table.md"
-    om, T, S = ds.templates(return_std=True)
-    for m, items in plot_items.items():
-        res.outputs[f"plot_{m}"] = plots.human_over_templates(
-            items, om, T, S, out / f"human_{m}.png", method=METHOD_NAMES[m],
-            synthetic_templates=synthetic)
-    log(table)
+    return table
 
 
 def markdown_table(rows: list[dict], methods: list[str], *, truth=None) -> str:

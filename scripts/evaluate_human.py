@@ -1,9 +1,9 @@
 """Thin shim of ``squatsim human``: the same options and output (see ``--help``).
 
-The implementation is ``irl.cli.evaluate_human_main``.
+The implementation is ``squatsim_cli.human.human``.
 """
 
-from irl.cli import evaluate_human_main
+from squatsim_cli.human import human
 
 if __name__ == "__main__":
-    raise SystemExit(evaluate_human_main())
+    raise SystemExit(human())

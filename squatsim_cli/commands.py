@@ -78,7 +78,7 @@ COMMANDS: tuple[Command, ...] = (
     Command("irl", "irl.cli:evaluate_irl_main",
             "IRL-TM + CNMP + IRL-DANN study and comparison on a template dataset.",
             "evaluate_irl.py"),
-    Command("human", "irl.cli:evaluate_human_main",
+    Command("human", "squatsim_cli.human:human",
             "Estimate omega per trial and per subject from COM CSV files.",
             "evaluate_human.py"),
     Command("recovery", "irl.cli:recovery_main",
