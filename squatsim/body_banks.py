@@ -109,11 +109,11 @@ def _number(path: Path, row: int, name: str, text: str, bounds: tuple[float, flo
 @dataclass(frozen=True)
 class BankSpec:
     """What a body's bank is besides the body: its size and seeds, the lab's observation and the
-    solver. The defaults: 48 rises (omega ~ U(0, 1), seed 1 as in docs/results.md's own-body
-    banks), each observed ten times at 100 Hz with 2 mm noise, solved by the fast parabola
-    search; 48 rises take about 15 min on one core."""
+    solver. The defaults are those of docs/results.md's own-body banks (64 rises at omegas from
+    U(0, 1), seed 1, each observed ten times at 100 Hz with 2 mm noise), solved by the fast
+    parabola search: about 10 min a bank on one core."""
 
-    n: int = 48
+    n: int = 64
     seed: int = 1
     observations: int = 10
     start_noise: float = 0.03

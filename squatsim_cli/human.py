@@ -44,7 +44,7 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     g.add_argument("--bank-cache", type=Path, default=None,
                    help="folder of the cached body banks (default SQUATSIM_BODY_BANKS, else "
                         "~/.cache/squatsim/body-banks)")
-    g.add_argument("--bank-size", type=int, default=48, help="rises per body bank (default 48)")
+    g.add_argument("--bank-size", type=int, default=64, help="rises per body bank (default 64)")
     g.add_argument("--bank-observations", type=int, default=10,
                    help="observations of each rise, each with noise of its own (default 10)")
     g.add_argument("--bank-seed", type=int, default=1,
