@@ -229,7 +229,8 @@ def evaluate_human_groups(groups: Sequence[tuple[str, Sequence[Path], Path]], te
         total.per_subject += res.per_subject
     if total.per_subject:
         table = write_tables(total, Path(out), [METHOD_NAMES[m] for m in methods], truth=known,
-                             alpha=alpha, test="per bank", synthetic=False,
+                             alpha=alpha, synthetic=False,
+                             test="of each subject's own bank, OUT/<subject>/omega_table.md",
                              note=" Each subject's estimators are fitted on the bank of its own "
                                   "body (given the rise duration too); its outputs are in "
                                   "OUT/<subject>.")
