@@ -415,3 +415,72 @@ def gap(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
               f"{t['optimal_return']:.2f} |")
     print(f"wrote {args.out}")
     return 0
+
+
+ROBUSTNESS = """\
+How much torque noise the optimal rises of a template set tolerate.
+
+Each omega's rise (trial 1 of an optimal template set: squatsim optimal templates) is tracked
+by a time-varying LQR on the env's own dynamics, linearised along the rise, and played from
+seeded starts (U(-s, s) noise on angles and velocities, as the env's reset) with N(0, sigma)
+added to every normalised torque, for each sigma of --torque-noise. PPO explores with such
+noise (log-std -1 is sigma 0.37), so a rise whose neighbourhood falls at a small sigma is one
+PPO cannot find.
+Example: squatsim optimal robustness --templates data/templates-optimal --omegas 0,0.5,1
+         --out results/optimal-robustness/robustness.json
+"""
+
+
+def _noise_levels(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--torque-noise: not a comma-separated list of "
+                                         f"numbers: {text!r}") from None
+    if not all(0.0 <= v <= 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"--torque-noise: values must lie in [0, 1], got "
+                                         f"{text!r}")
+    return values
+
+
+def robustness(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim optimal robustness`` (``scripts/optimal_robustness.py``)."""
+    parser = options.parser(prog, ROBUSTNESS)
+    parser.add_argument("--templates", type=Path, required=True,
+                        help="optimal template set (its solutions/ and manifest.json)")
+    parser.add_argument("--omegas", type=_omegas, default=None,
+                        help="comma list (default: the set's omegas)")
+    parser.add_argument("--torque-noise", type=_noise_levels,
+                        default=(0.0, 0.01, 0.02, 0.05, 0.1),
+                        metavar="SIGMAS",
+                        help="comma list of torque-noise SDs, in units of the torque limits")
+    parser.add_argument("--start-noise", type=float, default=0.01,
+                        help="start noise (rad, rad/s; the env's reset_noise_scale)")
+    parser.add_argument("--episodes", type=int, default=32)
+    parser.add_argument("--seed", type=int, default=0)
+    options.add_out(parser, required=True)
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    if not args.start_noise >= 0:
+        parser.error(f"--start-noise must be >= 0, got {args.start_noise}")
+    from comtraj.files import write_json_atomic
+    from squatsim.tracking import dataset_robustness
+
+    try:
+        result = dataset_robustness(args.templates, args.omegas, args.torque_noise,
+                                    args.start_noise, args.episodes, args.seed)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    write_json_atomic(args.out, result)
+    print("| omega | optimum | torque noise | success | mean return of successes | "
+          "failures in the last 3 steps / before |")
+    print("|---|---|---|---|---|---|")
+    for r in result["rows"]:
+        ret = r["mean_return_of_successes"]
+        print(f"| {r['omega']:.1f} | {r['optimal_return']:.2f} | {r['torque_noise']:g} | "
+              f"{r['success_rate']:.2f} | {'-' if ret is None else f'{ret:.2f}'} | "
+              f"{r['failures_at_the_end']} / {r['failures_before']} |")
+    print(f"wrote {args.out}")
+    return 0
