@@ -503,8 +503,10 @@ class _Shooting:
             safety = (1.0 - omega) * com[0, :] / rules.com_x_scale
             h_term = h_hat
         reward = task.height_weight * h_term - omega * effort + safety
-        # every step but the last is running; the last one succeeds
-        objective = -(ca.sum2(reward[:, :-1]) + task.success_reward)
+        # every step but the last is running; the last one succeeds (and pays its running
+        # cost too with charge_last_step)
+        charged = reward if task.charge_last_step else reward[:, :-1]
+        objective = -(ca.sum2(charged) + task.success_reward)
 
         q_low = rules.q_low + config.range_margin
         q_high = rules.q_high - config.range_margin

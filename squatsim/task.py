@@ -51,6 +51,9 @@ class TaskConfig:
     com_x_scale: float | None = None  # metres; None = the body's foot length (0.26 m)
     effort_scale: float = 1.0  # normalised torque norm (per joint, RMS) that costs 1 per step
     effort_power: float = 2.0  # 2: the square of eq. 13's norm (smooth, convex); 1: the norm
+    #: the step that ends an episode pays its running cost too (a what-if: the thesis's eq. 14,
+    #: the default, pays only the terminal reward there, so the last torque of a rise is free)
+    charge_last_step: bool = False
     success_height: float = 0.99
     success_speed: float = 0.1
     head_fail_fraction: float = 0.5
@@ -140,13 +143,15 @@ class SquatTask:
         terminal = np.where(code == SUCCESS, c.success_reward,
                             np.where(code > SUCCESS, c.fail_base - c.fail_height * fail_h, 0.0))
         running = code == RUNNING
-        reward = np.where(running, c.height_weight * h_hat + effort_term + safety_term, terminal)
+        charged = np.ones_like(running) if c.charge_last_step else running
         terms = {
-            "reward_height": np.where(running, c.height_weight * h_hat, 0.0),
-            "reward_effort": np.where(running, effort_term, 0.0),
-            "reward_safety": np.where(running, safety_term, 0.0),
+            "reward_height": np.where(charged, c.height_weight * h_hat, 0.0),
+            "reward_effort": np.where(charged, effort_term, 0.0),
+            "reward_safety": np.where(charged, safety_term, 0.0),
             "reward_terminal": terminal,
         }
+        reward = (terms["reward_height"] + terms["reward_effort"] + terms["reward_safety"]
+                  + terminal)
         return reward, code, terms
 
 

@@ -8,6 +8,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from squatsim_cli import options
@@ -129,6 +130,15 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                         help="the well-posed task (the env's default, docs/deviations.md "
                              "S14-S17) or the thesis's literal reward and pinned joint")
     _add_search(parser)
+    parser.add_argument("--support-margin", type=float, default=None, metavar="F",
+                        help="fraction of the heel and toe lever the solver leaves unused "
+                             "(OptimalConfig.support_margin, default 0.2)")
+    parser.add_argument("--min-load", type=float, default=None, metavar="F",
+                        help="fraction of body weight the solver keeps on the feet "
+                             "(OptimalConfig.min_load, default 0.2)")
+    parser.add_argument("--charge-last-step", action="store_true",
+                        help="a what-if task: the step that stands up pays its running cost "
+                             "too (TaskConfig.charge_last_step; by default its torque is free)")
     options.add_seed(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
@@ -136,6 +146,10 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
         parser.error(f"--trials must be >= 1, got {args.trials}")
     if not 0.0 <= args.start_noise <= 0.2:
         parser.error(f"--start-noise must be in [0, 0.2] rad, got {args.start_noise}")
+    for flag, value in (("--support-margin", args.support_margin),
+                        ("--min-load", args.min_load)):
+        if value is not None and not 0.0 <= value < 1.0:
+            parser.error(f"{flag} must be in [0, 1), got {value}")
 
     from squatsim.reference import GRID, write_optimal_templates
 
@@ -145,6 +159,11 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
         print(f"error: {err}", file=sys.stderr)
         return 2
     task, config = _named_task(args.task, args.search)
+    margins = {k: v for k, v in (("support_margin", args.support_margin),
+                                 ("min_load", args.min_load)) if v is not None}
+    config = replace(config, **margins)
+    if args.charge_last_step:
+        task = {**task, "charge_last_step": True}
     try:
         out = write_optimal_templates(args.out, args.omegas or GRID, body=body,
                                       trials=args.trials, start_noise=args.start_noise,

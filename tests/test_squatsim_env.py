@@ -169,6 +169,23 @@ def test_success_when_high_and_slow():
     assert code[0] == RUNNING
 
 
+def test_the_standing_step_is_free_unless_the_last_step_is_charged():
+    """Eq. 14 pays the success reward in place of the running reward, so the torque of the step
+    that stands up costs nothing; ``charge_last_step`` makes that step pay its running cost."""
+    h = standing_com_height(REFERENCE_BODY)
+    state = dict(com=(0.0, 0.995 * h), vel=(0.05, 0.05), action=(1.0, 1.0, -1.0))
+    free, code, terms = _evaluate(SquatTask(TaskConfig(omega=0.8), REFERENCE_BODY), **state)
+    assert code[0] == SUCCESS and free[0] == 1000 and terms["reward_effort"][0] == 0
+    charged, code, terms = _evaluate(
+        SquatTask(TaskConfig(omega=0.8, charge_last_step=True), REFERENCE_BODY), **state)
+    assert code[0] == SUCCESS
+    assert terms["reward_effort"][0] == pytest.approx(-0.8 * 1.0)  # squared norm / 3 = 1
+    assert charged[0] == pytest.approx(1000 + sum(terms[k][0] for k in
+                                                  ("reward_height", "reward_effort",
+                                                   "reward_safety")))
+    assert charged[0] < free[0]
+
+
 @pytest.mark.parametrize(
     "kwargs, expected",
     [

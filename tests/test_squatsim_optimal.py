@@ -324,3 +324,25 @@ def test_a_rough_cold_solution_that_wins_is_solved_again_to_the_full_tolerance(m
     monkeypatch.setattr(optimal, "_problem", lambda *args: Polish())
     sol = OptimalSolver(task=TASK, config=CONFIG).solve(0.5)
     assert sol.steps == 90 and not sol.rough and sol.status == "polished"
+
+
+@pytest.mark.slow
+def test_with_the_last_step_charged_the_solution_is_still_the_simulators():
+    """The what-if task that charges the standing step (TaskConfig.charge_last_step): the
+    solver's objective is the env's return of that task, and no more than the free-step
+    optimum (every rise pays at least as much)."""
+    from pathlib import Path
+
+    from squatsim.optimal import load_solution
+
+    task = TaskConfig(omega=1.0, charge_last_step=True, **WELL_POSED_TASK)
+    charged = OptimalSolver(task=task, config=CONFIG).solve(1.0)
+    free = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+                         / "solutions" / "omega_1.00_trial_001.npz")  # the committed optimum
+    assert charged.converged
+    rep = replay(charged, task=task, config=CONFIG)
+    assert rep.success
+    assert rep.episode_return == pytest.approx(charged.predicted_return, abs=0.05)
+    assert charged.predicted_return <= free.predicted_return + 1e-6
+    # the free optimum replayed in the charged task pays its last torque
+    assert replay(free, task=task, config=CONFIG).episode_return < free.predicted_return

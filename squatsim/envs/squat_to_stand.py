@@ -75,6 +75,7 @@ class SquatToStandEnv(gym.Env):
     | friction            | None             | "foot" only: feet slide if abs(Fx) > friction*Fz |
     | backward_push       | True             | the push resists rising only (S16); False: eq. 12 |
     | joint_damping       | 0.0              | passive joint damping (N m s/rad)              |
+    | charge_last_step    | False            | the ending step pays its running cost too (what-if) |
     | render_mode         | None             | ``"rgb_array"`` for side-view frames            |
     | width, height       | 480, 480         | frame size in pixels                           |
 
@@ -113,6 +114,7 @@ class SquatToStandEnv(gym.Env):
         friction: float | None = None,
         backward_push: bool = True,
         joint_damping: float = 0.0,
+        charge_last_step: bool = False,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -129,7 +131,7 @@ class SquatToStandEnv(gym.Env):
             effort_scale=effort_scale, reward=reward, safe_com_x=safe_com_x,
             safe_com_x_feet=safe_com_x_feet,
             effort_power=effort_power, height_weight=height_weight,
-            time_limit=time_limit,
+            time_limit=time_limit, charge_last_step=charge_last_step,
         )
         start = StartConfig(depth=start_depth, noise_scale=reset_noise_scale,
                             **_given(knee=start_knee, hip=start_hip))
