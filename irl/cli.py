@@ -108,8 +108,8 @@ def human_parser(prog: str | None, function) -> argparse.ArgumentParser:
     from irl.study import PRESETS
 
     p = _parser(prog, function,
-                "squatsim human data/demo-subjects/*.csv --templates data/templates-optimal "
-                "--model runs/irl/irl_dann.pt --out runs/subjects")
+                "squatsim human data/demo-subjects/subject0*.csv --templates "
+                "data/templates-optimal --model runs/irl/irl_dann.pt --out runs/subjects")
     p.add_argument("files", nargs="+", type=Path, help="subject CSV files")
     p.add_argument("--templates", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
@@ -306,13 +306,13 @@ def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) ->
             test.save(a.out / "test_bank.npz")
         elif a.test_subjects is not None:
             from comtraj import SimulationBank
-            from irl.human import read_truth
+            from irl.human import read_truth, trial_files
 
             train = load_bank(a.train_bank)
             if not (a.test_subjects / "truth.csv").is_file():
                 raise DatasetError(f"{a.test_subjects}: truth.csv not found (subject, omega of "
                                    f"every subject)")
-            files = sorted(p for p in a.test_subjects.glob("*.csv") if p.name != "truth.csv")
+            files = trial_files(a.test_subjects)
             test = SimulationBank.from_csv(files, read_truth(a.test_subjects / "truth.csv"),
                                            train.n_points, train.rise_window)
         else:

@@ -75,6 +75,16 @@ class HumanResult:
         return 1 if self.failed or not self.per_trial else 0
 
 
+#: the tables a folder of subject files may hold beside the trials: the known omegas and the
+#: subjects' bodies (``squatsim human --subjects``)
+TABLE_FILES = ("truth.csv", "subjects.csv")
+
+
+def trial_files(folder: str | Path) -> list[Path]:
+    """The trial CSVs of a folder of subjects, sorted: every CSV but its tables."""
+    return sorted((p for p in Path(folder).glob("*.csv") if p.name not in TABLE_FILES), key=str)
+
+
 def read_truth(path: str | Path) -> dict[str, float]:
     """``subject,omega`` CSV of known true omegas (demo subjects)."""
     out = {}

@@ -33,6 +33,7 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
              fresh: bool = False, ppo: bool = False, workers: int = 2, seed: int = 0) -> int:
     """The demo's steps (see ``DEMO``); returns the exit status."""
     from irl.cli import evaluate_human, evaluate_irl
+    from irl.human import trial_files
 
     if fresh and not ppo:
         from squatsim.reference import write_optimal_templates
@@ -66,7 +67,7 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
     if code:
         return code
     print(f"\n== omega of the demo subjects in {subjects}")
-    csvs = sorted((p for p in subjects.glob("*.csv") if p.name != "truth.csv"), key=str)
+    csvs = trial_files(subjects)
     truth = subjects / "truth.csv"
     return evaluate_human(csvs, templates, out / "subjects", model=irl_out / "irl_dann.pt",
                           truth=truth if truth.exists() else None)

@@ -145,8 +145,10 @@ def test_demo_calls_the_library_with_what_the_irl_commands_would_parse(tmp_path,
     assert irl.cli.evaluate_irl_main(["--templates", str(CACHED_TEMPLATES), "--out",
                                       str(out / "irl"), "--preset", "fast", "--workers", "2",
                                       "--seed", "0"]) == 0
-    csvs = sorted(str(p) for p in CACHED_SUBJECTS.glob("*.csv") if p.name != "truth.csv")
-    assert csvs and (CACHED_SUBJECTS / "truth.csv").is_file()
+    csvs = [str(p) for p in CACHED_SUBJECTS.glob("subject0[1-4].csv")]
+    csvs.sort()
+    assert len(csvs) == 4
+    assert (CACHED_SUBJECTS / "truth.csv").is_file()
     assert irl.cli.evaluate_human_main([*csvs, "--templates", str(CACHED_TEMPLATES), "--out",
                                         str(out / "subjects"), "--model",
                                         str(out / "irl" / "irl_dann.pt"), "--truth",

@@ -280,3 +280,11 @@ def test_timed_trials_use_the_window_they_are_given(tmp_path):
     early = _read_trials([f], 60, "m", 1, 60.0, HumanResult(), print, (0.02, 0.95))[0]["x"][-1]
     plain = _read_trials([f], 60, "m", 1, 60.0, HumanResult(), print, None)[0]["x"][-1]
     assert early > plain + 0.1  # the earlier onset makes a longer rise
+
+
+def test_a_folder_of_subjects_lists_its_trials_not_its_tables(tmp_path):
+    from irl.human import trial_files
+
+    for name in ("truth.csv", "subjects.csv", "b.csv", "a.csv", "notes.txt"):
+        (tmp_path / name).write_text("x\n")
+    assert [p.name for p in trial_files(tmp_path)] == ["a.csv", "b.csv"]
