@@ -78,6 +78,7 @@ class SquatBatch:
         self.depth_range = (start.depth, start.depth)
         self._pose_table: tuple[np.ndarray, np.ndarray] | None = None
         self.time = np.zeros(n)
+        self.passed = np.zeros(n, dtype=int)  # steps in a row on which the success test passed
         self.omegas = np.full(n, float(task.omega))
         self.rngs = [np.random.default_rng() for _ in range(n)]
 
@@ -126,6 +127,7 @@ class SquatBatch:
             qd = rng.uniform(-s, s, 3)
             self.sim.set_state(i, q, qd)
             self.time[i] = 0.0
+            self.passed[i] = 0
             if self.omega_range is not None:
                 self.omegas[i] = rng.uniform(*self.omega_range)
         self.sim.forward()
@@ -149,7 +151,8 @@ class SquatBatch:
         reward, code, terms = self.task.evaluate(
             sim.qpos, sim.qvel, com, vel, sim.head_height, a, self.time,
             None if self.omega_range is None else self.omegas,
-            sim.lost_footing if sim.support == "foot" else None)
+            sim.lost_footing if sim.support == "foot" else None, self.passed)
+        self.passed = np.where(terms["standing"], self.passed + 1, 0)
         info = {"com": com, "com_velocity": vel, "torque": sim.torque, "omega": self.omegas.copy(),
                 "perturbation_force": sim.perturbation.copy(), "time": self.time.copy(), **terms}
         return reward, code, info

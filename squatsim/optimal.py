@@ -487,8 +487,11 @@ class _Shooting:
         constrain(head - task.head_fail_fraction * body.height - 0.01, 0.0, np.inf)
         if config.max_com_x is not None:
             constrain(com[0, :], -np.inf, config.max_com_x)
-        constrain(com[1, -1] - (task.success_height + 1e-3) * h_stand, 0.0, np.inf)
-        constrain(ca.sumsqr(vel[:, -1]), 0.0, (0.95 * task.success_speed) ** 2)
+        # the success test passes after the last step (and, with success_steps > 1, after
+        # each of the steps before it in the run of steps it must pass)
+        run = slice(max(steps - task.success_steps, 0), steps)
+        constrain(com[1, run] - (task.success_height + 1e-3) * h_stand, 0.0, np.inf)
+        constrain(ca.sum1(vel[:, run] ** 2), 0.0, (0.95 * task.success_speed) ** 2)
 
         if task.effort_power == 2.0:
             effort = ca.sum1(U ** 2) / (3.0 * task.effort_scale ** 2)

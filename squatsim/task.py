@@ -54,6 +54,9 @@ class TaskConfig:
     #: the step that ends an episode pays its running cost too (a what-if: the thesis's eq. 14,
     #: the default, pays only the terminal reward there, so the last torque of a rise is free)
     charge_last_step: bool = False
+    #: a what-if: the success test must pass on this many control steps in a row before
+    #: the episode succeeds (steps before the last are running steps); 1 is the thesis's test
+    success_steps: int = 1
     success_height: float = 0.99
     success_speed: float = 0.1
     head_fail_fraction: float = 0.5
@@ -80,6 +83,9 @@ class TaskConfig:
             raise ValueError(f"effort_power must be 1 or 2, got {self.effort_power}")
         if not self.effort_scale > 0:
             raise ValueError(f"effort_scale must be positive, got {self.effort_scale}")
+        if not (isinstance(self.success_steps, int) and 1 <= self.success_steps <= 100):
+            raise ValueError(f"success_steps must be an integer in [1, 100], got "
+                             f"{self.success_steps!r}")
 
 
 class SquatTask:
@@ -105,12 +111,16 @@ class SquatTask:
         time: np.ndarray,
         omega: np.ndarray | None = None,
         lost_footing: np.ndarray | None = None,
+        passed_before: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Reward, termination code (see ``TERMINATION_REASONS``) and reward terms per body.
 
         ``action`` is the normalised torque in [-1, 1]; ``time`` the elapsed episode time (s);
         ``omega`` a per-body weight (an omega-conditioned task), default ``config.omega``;
         ``lost_footing`` marks bodies whose foot left the floor or slid in this step: a failure.
+        ``passed_before`` counts the steps in a row just before this one on which the success
+        test passed (needed with ``success_steps > 1``); the returned terms' ``standing`` says
+        whether it passes on this one.
         """
         c = self.config
         w = c.omega if omega is None else np.asarray(omega, dtype=float)
@@ -131,8 +141,10 @@ class SquatTask:
         code = np.full(len(h_hat), RUNNING)
         speed = np.linalg.norm(np.where(finite[:, None], com_velocity, 0.0), axis=1)
         code[time >= c.time_limit - 1e-9] = TIME_LIMIT
-        code[(com[:, 1] >= c.success_height * self.standing_height)
-             & (speed <= c.success_speed)] = SUCCESS
+        standing = (com[:, 1] >= c.success_height * self.standing_height) \
+            & (speed <= c.success_speed)
+        in_a_row = 1 if passed_before is None else np.asarray(passed_before) + 1
+        code[standing & (in_a_row >= c.success_steps)] = SUCCESS
         if lost_footing is not None:
             code[lost_footing] = LOST_FOOTING
         code[head_height < c.head_fail_fraction * self.body.height] = HEAD_LOW
@@ -152,7 +164,7 @@ class SquatTask:
         }
         reward = (terms["reward_height"] + terms["reward_effort"] + terms["reward_safety"]
                   + terminal)
-        return reward, code, terms
+        return reward, code, {**terms, "standing": standing}
 
 
 #: The well-posed task of issue 11, the env's default (docs/deviations.md S14-S17): a cost per

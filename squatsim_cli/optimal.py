@@ -139,9 +139,14 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     parser.add_argument("--charge-last-step", action="store_true",
                         help="a what-if task: the step that stands up pays its running cost "
                              "too (TaskConfig.charge_last_step; by default its torque is free)")
+    parser.add_argument("--success-steps", type=int, default=1, metavar="N",
+                        help="a what-if task: the success test must pass on N control steps in a "
+                             "row (TaskConfig.success_steps; 1, the default, is the thesis's)")
     options.add_seed(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
+    if not 1 <= args.success_steps <= 100:
+        parser.error(f"--success-steps must be in [1, 100], got {args.success_steps}")
     if args.trials < 1:
         parser.error(f"--trials must be >= 1, got {args.trials}")
     if not 0.0 <= args.start_noise <= 0.2:
@@ -164,6 +169,8 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     config = replace(config, **margins)
     if args.charge_last_step:
         task = {**task, "charge_last_step": True}
+    if args.success_steps != 1:
+        task = {**task, "success_steps": args.success_steps}
     try:
         out = write_optimal_templates(args.out, args.omegas or GRID, body=body,
                                       trials=args.trials, start_noise=args.start_noise,

@@ -186,6 +186,34 @@ def test_the_standing_step_is_free_unless_the_last_step_is_charged():
     assert charged[0] < free[0]
 
 
+def test_with_success_steps_the_test_must_pass_that_many_steps_in_a_row():
+    from squatsim.batch import SquatBatch, StartConfig
+
+    h = standing_com_height(REFERENCE_BODY)
+    state = dict(com=(0.0, 0.995 * h), vel=(0.05, 0.05))
+    task = SquatTask(TaskConfig(success_steps=3), REFERENCE_BODY)
+    arr = np.array
+    for before, expected in ((None, RUNNING), (arr([1]), RUNNING), (arr([2]), SUCCESS)):
+        reward, code, terms = task.evaluate(
+            arr([(0.5, 1.5, 1.5)]), np.zeros((1, 3)), arr([state["com"]]), arr([state["vel"]]),
+            arr([1.2]), arr([(0.5, -0.5, 0.0)]), arr([1.0]), passed_before=before)
+        assert terms["standing"][0] and code[0] == expected
+    assert reward[0] == 1000
+    # in the batch: let go upright and at rest, the body passes the test on its first step
+    # only (then it falls too fast); one step stands up, two in a row never come
+    runs = {}
+    for steps in (1, 2):
+        batch = SquatBatch(1, TaskConfig(success_steps=steps), StartConfig(noise_scale=0.0))
+        batch.sim.set_state(0, np.zeros(3), np.zeros(3))
+        batch.sim.forward()
+        runs[steps] = []
+        for _ in range(2):
+            _, code, info = batch.step(np.zeros((1, 3)))
+            runs[steps].append((int(code[0]), bool(info["standing"][0]), int(batch.passed[0])))
+    assert runs[1][0] == (SUCCESS, True, 1)
+    assert runs[2] == [(RUNNING, True, 1), (RUNNING, False, 0)]
+
+
 @pytest.mark.parametrize(
     "kwargs, expected",
     [

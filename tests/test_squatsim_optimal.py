@@ -346,3 +346,16 @@ def test_with_the_last_step_charged_the_solution_is_still_the_simulators():
     assert charged.predicted_return <= free.predicted_return + 1e-6
     # the free optimum replayed in the charged task pays its last torque
     assert replay(free, task=task, config=CONFIG).episode_return < free.predicted_return
+
+
+@pytest.mark.slow
+def test_with_the_success_test_passed_steps_in_a_row_the_solution_is_still_the_simulators():
+    """The what-if task whose success test must pass on 5 control steps in a row
+    (TaskConfig.success_steps): the env stands the solution up on its last step, at the
+    solver's return."""
+    task = TaskConfig(omega=1.0, success_steps=5, **WELL_POSED_TASK)
+    solution = OptimalSolver(task=task, config=CONFIG).solve(1.0)
+    assert solution.converged
+    rep = replay(solution, task=task, config=CONFIG)
+    assert rep.success and len(rep.time) - 1 == solution.steps
+    assert rep.episode_return == pytest.approx(solution.predicted_return, abs=0.05)

@@ -76,13 +76,15 @@ class SquatToStandEnv(gym.Env):
     | backward_push       | True             | the push resists rising only (S16); False: eq. 12 |
     | joint_damping       | 0.0              | passive joint damping (N m s/rad)              |
     | charge_last_step    | False            | the ending step pays its running cost too (what-if) |
+    | success_steps       | 1                | steps in a row the success test must pass (what-if) |
     | render_mode         | None             | ``"rgb_array"`` for side-view frames            |
     | width, height       | 480, 480         | frame size in pixels                           |
 
     ## Info (every step)
     ``com`` (x forward, y up; m, relative to the MTP joint), ``com_velocity`` (m/s), ``torque``
-    (N m), ``perturbation_force`` (N), ``time`` (s), ``omega``, the reward terms; on the last
-    step also ``success``, ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
+    (N m), ``perturbation_force`` (N), ``time`` (s), ``omega``, the reward terms, ``standing``
+    (whether the success test passes on this step); on the last step also ``success``,
+    ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -115,6 +117,7 @@ class SquatToStandEnv(gym.Env):
         backward_push: bool = True,
         joint_damping: float = 0.0,
         charge_last_step: bool = False,
+        success_steps: int = 1,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -132,6 +135,7 @@ class SquatToStandEnv(gym.Env):
             safe_com_x_feet=safe_com_x_feet,
             effort_power=effort_power, height_weight=height_weight,
             time_limit=time_limit, charge_last_step=charge_last_step,
+            success_steps=success_steps,
         )
         start = StartConfig(depth=start_depth, noise_scale=reset_noise_scale,
                             **_given(knee=start_knee, hip=start_hip))
