@@ -27,6 +27,7 @@ from pathlib import Path
 from comtraj import RISE_END, RISE_ONSET
 from comtraj.files import write_json_atomic
 from squatsim.body import DE_LEVA, BodyModel
+from squatsim.compile_cache import user_cache
 from squatsim.optimal import ANCHOR_OMEGAS, OptimalConfig
 from squatsim.task import WELL_POSED_PHYSICS, WELL_POSED_TASK
 
@@ -151,18 +152,15 @@ def bank_key(config: dict) -> str:
 
 def default_cache() -> Path:
     """``SQUATSIM_BODY_BANKS``, else ``squatsim/body-banks`` in the user's cache folder
-    (``XDG_CACHE_HOME`` or ``~/.cache``)."""
+    (:func:`squatsim.compile_cache.user_cache`)."""
     value = os.environ.get("SQUATSIM_BODY_BANKS", "")
-    if value:
-        return Path(value)
-    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return root / "squatsim" / "body-banks"
+    return Path(value) if value else user_cache("body-banks")
 
 
 def cached_bank(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec(),
                 cache: str | Path | None = None) -> Path | None:
     """The cached bank file of ``body``, or None if it has not been built."""
-    path = _entry(body, spec, cache) / "bank.npz"
+    path = _entry(bank_config(body, spec), cache) / "bank.npz"
     return path if path.is_file() else None
 
 
@@ -175,7 +173,7 @@ def body_bank(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec(),
     from squatsim.reference import bank_from_solutions, solve_bank
 
     config = bank_config(body, spec)
-    folder = _entry(body, spec, cache)
+    folder = _entry(config, cache)
     path = folder / "bank.npz"
     what = f"{body.height:g} m, {body.mass:g} kg, {body.sex}"
     if path.is_file():
@@ -198,8 +196,9 @@ def body_bank(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec(),
     return path
 
 
-def _entry(body, spec: BankSpec, cache) -> Path:
-    return Path(cache if cache is not None else default_cache()) / bank_key(bank_config(body, spec))
+def _entry(config: dict, cache: str | Path | None) -> Path:
+    """The cache folder of the bank that ``config`` (:func:`bank_config`) describes."""
+    return Path(cache if cache is not None else default_cache()) / bank_key(config)
 
 
 def group_by_body(files, subjects: dict[str, SubjectBody], *, table: str | Path = "the table",

@@ -21,15 +21,20 @@ import tempfile
 from pathlib import Path
 
 
+def user_cache(name: str) -> Path:
+    """``squatsim/NAME`` in the user's cache folder (``XDG_CACHE_HOME`` or ``~/.cache``)."""
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "squatsim" / name
+
+
 def cache_folder() -> Path | None:
     """Where compiled libraries are kept: ``SQUATSIM_JIT_CACHE`` (None when it is "0"), else
-    ``squatsim/jit`` in the user's cache folder (``XDG_CACHE_HOME`` or ``~/.cache``)."""
+    :func:`user_cache` ``("jit")``."""
     value = os.environ.get("SQUATSIM_JIT_CACHE", "")
     if value == "0":
         return None
     if value:
         return Path(value)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "squatsim" / "jit"
+    return user_cache("jit")
 
 
 def cached_compiler(compiler: str) -> str:
