@@ -25,15 +25,22 @@ Example: squatsim optimal templates --omegas 0,0.5,1 --trials 2 --out runs/optim
 """
 
 
-def _omegas(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--omegas: not a comma-separated list of numbers: "
-                                         f"{text!r}") from None
-    if not values or not all(0.0 <= v <= 1.0 for v in values):
-        raise argparse.ArgumentTypeError(f"--omegas: values must lie in [0, 1], got {text!r}")
-    return values
+def _unit_list(flag: str):
+    """An argparse type: a comma list of numbers in [0, 1] (errors name ``flag``)."""
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: not a comma-separated list of numbers: "
+                                             f"{text!r}") from None
+        if not values or not all(0.0 <= v <= 1.0 for v in values):
+            raise argparse.ArgumentTypeError(f"{flag}: values must lie in [0, 1], got {text!r}")
+        return values
+    return parse
+
+
+_omegas = _unit_list("--omegas")
+_noise_levels = _unit_list("--torque-noise")
 
 
 def _add_safe_com_x(parser: argparse.ArgumentParser) -> None:
@@ -455,18 +462,6 @@ PPO cannot find.
 Example: squatsim optimal robustness --templates data/templates-optimal --omegas 0,0.5,1
          --out results/optimal-robustness/robustness.json
 """
-
-
-def _noise_levels(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--torque-noise: not a comma-separated list of "
-                                         f"numbers: {text!r}") from None
-    if not all(0.0 <= v <= 1.0 for v in values):
-        raise argparse.ArgumentTypeError(f"--torque-noise: values must lie in [0, 1], got "
-                                         f"{text!r}")
-    return values
 
 
 def robustness(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
