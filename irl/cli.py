@@ -175,11 +175,7 @@ def evaluate_human(files: Sequence[Path], templates: Path, out: Path, *,
     except FatalError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    n_ok = len({r["file"] for r in res.per_trial})
-    print(f"{n_ok} file(s) evaluated, {len(res.failed)} failed")
-    if res.outputs:
-        print("wrote " + ", ".join(str(v) for v in res.outputs.values()))
-    return res.exit_code
+    return _summary(res)
 
 
 def evaluate_human_groups(groups: Sequence[tuple[str, Sequence[Path], Path]], templates: Path,
@@ -235,11 +231,16 @@ def evaluate_human_groups(groups: Sequence[tuple[str, Sequence[Path], Path]], te
                                   "body (given the rise duration too); its outputs are in "
                                   "OUT/<subject>.")
         print(f"\nall subjects:\n{table}")
-    n_ok = len({r["file"] for r in total.per_trial})
-    print(f"{n_ok} file(s) evaluated, {len(total.failed)} failed")
-    if total.outputs:
-        print("wrote " + ", ".join(str(v) for v in total.outputs.values()))
-    return total.exit_code
+    return _summary(total)
+
+
+def _summary(res) -> int:
+    """Print what ``squatsim human`` evaluated and wrote; returns its exit status."""
+    n_ok = len({r["file"] for r in res.per_trial})
+    print(f"{n_ok} file(s) evaluated, {len(res.failed)} failed")
+    if res.outputs:
+        print("wrote " + ", ".join(str(v) for v in res.outputs.values()))
+    return res.exit_code
 
 
 def recovery_main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
