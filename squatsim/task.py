@@ -83,6 +83,9 @@ class TaskConfig:
             raise ValueError(f"effort_power must be 1 or 2, got {self.effort_power}")
         if not self.effort_scale > 0:
             raise ValueError(f"effort_scale must be positive, got {self.effort_scale}")
+        if not isinstance(self.charge_last_step, bool):
+            raise ValueError(f"charge_last_step must be True or False, got "
+                             f"{self.charge_last_step!r}")
         if not (isinstance(self.success_steps, int) and 1 <= self.success_steps <= 100):
             raise ValueError(f"success_steps must be an integer in [1, 100], got "
                              f"{self.success_steps!r}")

@@ -157,6 +157,28 @@ def test_demo_calls_the_library_with_what_the_irl_commands_would_parse(tmp_path,
     assert demo_calls == calls
 
 
+@pytest.mark.parametrize("option, value, message", [
+    ("--support-margin", "1.5", "--support-margin must be in [0, 1), got 1.5"),
+    ("--min-load", "-0.1", "--min-load must be in [0, 1), got -0.1"),
+    ("--success-steps", "0", "--success-steps must be in [1, 100], got 0"),
+])
+def test_bad_what_if_options_of_optimal_templates_stop_before_any_solve(tmp_path, capsys, option,
+                                                                        value, message):
+    with pytest.raises(SystemExit) as exit_:
+        main(["optimal", "templates", option, value, "--out", str(tmp_path / "t")])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f"squatsim optimal templates: error: {message}"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_torque_noise_is_named(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["optimal", "robustness", "--templates", "x", "--torque-noise", "0,2",
+              "--out", str(tmp_path / "r.json")])
+    assert "--torque-noise: values must lie in [0, 1], got '0,2'" in capsys.readouterr().err
+
+
 def _run_both(tmp_path, command: list[str], script: str, args: list[str]):
     """Run ``squatsim COMMAND ARGS`` and ``scripts/SCRIPT ARGS`` in folders of their own."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

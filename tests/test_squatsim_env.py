@@ -266,6 +266,8 @@ def test_time_limit_terminates_with_fail_reward():
     (dict(support="foot", friction=-1.0), ValueError, "friction must be positive"),
     (dict(time_limit=-1.0), ValueError, "time_limit must be positive"),
     (dict(effort_power=3.0), ValueError, "effort_power must be 1 or 2"),
+    (dict(charge_last_step="yes"), ValueError, "charge_last_step must be True or False"),
+    (dict(success_steps=0), ValueError, "success_steps must be an integer in [1, 100]"),
     (dict(frame_skip=0), ValueError, "frame_skip must be >= 1"),
     (dict(reset_noise_scale=float("nan")), ValueError, "reset_noise_scale must be >= 0"),
     (dict(render_mode="human"), ValueError, "render_mode must be None or 'rgb_array'"),
