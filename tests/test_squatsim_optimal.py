@@ -335,10 +335,11 @@ def test_with_the_last_step_charged_the_solution_is_still_the_simulators():
 
     from squatsim.optimal import load_solution
 
-    task = TaskConfig(omega=1.0, charge_last_step=True, **WELL_POSED_TASK)
-    charged = OptimalSolver(task=task, config=CONFIG).solve(1.0)
+    task = TaskConfig(omega=0.5, charge_last_step=True, **WELL_POSED_TASK)
     free = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
-                         / "solutions" / "omega_1.00_trial_001.npz")  # the committed optimum
+                         / "solutions" / "omega_0.50_trial_001.npz")  # the committed optimum
+    # warm from the free optimum (1 step away; a cold start at omega 1 took minutes)
+    charged = OptimalSolver(task=task, config=CONFIG).solve(0.5, warm_start=free)
     assert charged.converged
     rep = replay(charged, task=task, config=CONFIG)
     assert rep.success
