@@ -8,6 +8,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
+from pong.kernels import SigmoidTanh, narrow_first_layers
 from pong.noise import VecObservationNoise
 from pong.staging import FrameCounter, StageSchedule, VecStagedPerception
 
@@ -26,6 +27,10 @@ AGENTS: dict[str, AgentSpec] = {
     "NAC": AgentSpec(noisy=True, staged=False),
     "NPDAC": AgentSpec(noisy=True, staged=True),
 }
+
+
+KERNELS = ("fast", "torch")
+LEGACY_KERNELS = "torch"
 
 
 @dataclass(frozen=True)
@@ -47,14 +52,26 @@ class PPOSettings:
     vf_coef: float = 0.5
     fused_adam: bool = True  # the same Adam update in one kernel (faster on CPU)
     net_arch: dict = field(default_factory=lambda: {"pi": [128, 128], "vf": [128, 128]})
+    # "fast": tanh and the first layers' backward in pong.kernels' faster forms (the same
+    # functions); "torch": nn.Tanh and nn.Linear, what records without this field were made with
+    kernels: str = "fast"
+
+    def __post_init__(self) -> None:
+        if self.kernels not in KERNELS:
+            raise ValueError(f"PPOSettings: kernels {self.kernels!r} is not one of {KERNELS}")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @staticmethod
+    def from_dict(d: dict) -> PPOSettings:
+        """Settings as recorded; a record without ``kernels`` predates them: "torch"."""
+        return PPOSettings(**{"kernels": LEGACY_KERNELS, **d})
+
 
 # The settings before the throughput work of issue 13 (64 games x 64 steps; same rollout size,
 # minibatch, epochs and coefficients), kept for benchmarks and comparisons.
-PREVIOUS_PPO_SETTINGS = PPOSettings(n_envs=64, n_steps=64, fused_adam=False)
+PREVIOUS_PPO_SETTINGS = PPOSettings(n_envs=64, n_steps=64, fused_adam=False, kernels="torch")
 
 
 def configure_torch(threads: int = 1) -> None:
@@ -88,11 +105,14 @@ def with_perception(
 
 
 def make_ppo(venv: VecEnv, settings: PPOSettings, seed: int | None) -> PPO:
-    """SB3 PPO with actor and critic of 128x128 (appendix A) on CPU; Adam with SB3's eps."""
+    """SB3 PPO with actor and critic of 128x128 (appendix A) on CPU; Adam with SB3's eps; tanh
+    units, in pong.kernels' faster forms if ``settings.kernels`` is "fast"."""
     policy_kwargs: dict = {"net_arch": dict(settings.net_arch)}
     if settings.fused_adam:
         policy_kwargs["optimizer_kwargs"] = {"eps": 1e-5, "fused": True}
-    return PPO(
+    if settings.kernels == "fast":
+        policy_kwargs["activation_fn"] = SigmoidTanh
+    model = PPO(
         "MlpPolicy",
         venv,
         n_steps=settings.n_steps,
@@ -109,3 +129,6 @@ def make_ppo(venv: VecEnv, settings: PPOSettings, seed: int | None) -> PPO:
         device="cpu",
         verbose=0,
     )
+    if settings.kernels == "fast":
+        narrow_first_layers(model.policy.mlp_extractor)
+    return model

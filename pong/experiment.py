@@ -19,7 +19,7 @@ import pong
 from comtraj.files import atomic_file, unwritable_reason
 from comtraj.parallel import BACKENDS, run_jobs, worker_init
 from comtraj.seeding import SEEDING, recorded_seeding
-from pong.agents import AGENTS, PPOSettings
+from pong.agents import AGENTS, KERNELS, PPOSettings
 from pong.game import PongParams
 from pong.records import CONFIG_FILE, LOG_FILE, RUNS_DIR
 from pong.staging import N_STAGES, THESIS_STAGE_FRAMES, StageSchedule
@@ -78,9 +78,12 @@ def customise_config(
     agents: list[str] | None = None,
     repetitions: int | None = None,
     stage_episode_fractions: list[float] | None = None,
+    kernels: str | None = None,
 ) -> dict[str, Any]:
-    """A preset's configuration with fewer agents or repetitions, or with the stages switching at
-    fractions of the episode budget instead of at frame counts (docs/deviations.md P17).
+    """A preset's configuration with fewer agents or repetitions, with the stages switching at
+    fractions of the episode budget instead of at frame counts (docs/deviations.md P17), or with
+    other layer kernels (``PPOSettings.kernels``: "fast" or "torch"; an experiment made before
+    the setting resumes on torch's whatever this says).
 
     The stage option adds ``stage_episode_fractions`` and ``stage_episodes`` (the episode counts
     they give) and drops ``stage_frames``; config.json records it, so a resumed run must pass it
@@ -97,6 +100,10 @@ def customise_config(
         if not isinstance(repetitions, int) or repetitions < 1:
             raise ExperimentError(f"--repetitions must be a positive integer, got {repetitions!r}")
         config["repetitions"] = repetitions
+    if kernels is not None:
+        if kernels not in KERNELS:
+            raise ExperimentError(f"--kernels must be one of {', '.join(KERNELS)}, got {kernels!r}")
+        config["ppo"] = {**config.get("ppo", {}), "kernels": kernels}
     if stage_episode_fractions is not None:
         f = [float(x) for x in stage_episode_fractions]
         if len(f) != N_STAGES - 1 or not 0 < f[0] < f[1] < f[2] < 1:
@@ -128,7 +135,7 @@ def run_configs(config: dict[str, Any]) -> list[RunConfig]:
         stage_episodes=(
             tuple(config["stage_episodes"]) if config.get("stage_episodes") else None
         ),
-        ppo=PPOSettings(**config["ppo"]),
+        ppo=PPOSettings.from_dict(config["ppo"]),
         env_kwargs={},
         seeding=seeding,
     )
@@ -153,7 +160,8 @@ def _check_output_dir(out: Path) -> None:
 def prepare_output(out: Path, config: dict[str, Any]) -> dict[str, Any]:
     """Create out, write config.json, or check that an existing one matches (for resuming);
     returns the configuration to run. A config.json without ``seeding`` was made by the legacy
-    seeds (:func:`pong.training.legacy_seed`), and its runs resume with those."""
+    seeds (:func:`pong.training.legacy_seed`), and its runs resume with those; one whose PPO
+    settings lack ``kernels`` resumes on torch's (:meth:`pong.agents.PPOSettings.from_dict`)."""
     _check_output_dir(out)
     path = out / CONFIG_FILE
     if path.exists():
@@ -165,6 +173,9 @@ def prepare_output(out: Path, config: dict[str, Any]) -> dict[str, Any]:
         config = {k: v for k, v in config.items() if k != "seeding"}
         if "seeding" in existing:
             config["seeding"] = seeding
+        if "ppo" in existing and "kernels" not in existing["ppo"]:
+            # made before PPOSettings.kernels: its runs resume on the kernels they began with
+            config["ppo"] = {k: v for k, v in config["ppo"].items() if k != "kernels"}
         if existing != json.loads(json.dumps(config)):
             raise ExperimentError(
                 f"{path} holds a different configuration (preset {existing.get('preset')!r}, "

@@ -83,7 +83,7 @@ class RunConfig:
     @staticmethod
     def from_dict(d: dict) -> RunConfig:
         d = {"seeding": LEGACY_SEEDING, **d}  # records before comtraj.seeding have none
-        d["ppo"] = PPOSettings(**d.get("ppo", {}))
+        d["ppo"] = PPOSettings.from_dict(d.get("ppo", {}))
         d["stage_frames"] = tuple(d.get("stage_frames", THESIS_STAGE_FRAMES))
         if d.get("stage_episodes") is not None:
             d["stage_episodes"] = tuple(d["stage_episodes"])
@@ -98,7 +98,22 @@ class RunConfig:
 
 def policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarray:
     """The actions ``model.predict(obs, deterministic)`` gives for a batch of observations
-    (the same draws from torch's generator), without predict's input checks."""
+    (the same draws from torch's generator): the actor's layers and the categorical draw that
+    SB3's ``Categorical`` makes, without predict's checks and distribution objects, which cost
+    about as much as the network on a test's 50 games."""
+    policy = model.policy
+    with torch.no_grad():
+        features = policy.pi_features_extractor(torch.as_tensor(obs).float())
+        logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        probs = torch.softmax(logits - logits.logsumexp(-1, keepdim=True), -1)  # as Categorical
+        if deterministic:
+            return probs.argmax(1).numpy()
+        return torch.multinomial(probs, 1, True).reshape(-1).numpy()
+
+
+def sb3_policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+    """The same actions through SB3's policy (``_predict``: distribution objects), the test
+    loop's previous path; kept as the baseline of ``squatsim bench pong``."""
     with torch.no_grad():
         actions = model.policy._predict(torch.as_tensor(obs), deterministic=deterministic)
     return actions.numpy()

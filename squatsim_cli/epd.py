@@ -58,6 +58,13 @@ def run(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         "frame counts ('thesis' = Table 2's 0.123,0.188,0.227)",
     )
     parser.add_argument(
+        "--kernels",
+        default=None,
+        metavar="fast|torch",
+        help="the networks' tanh and first-layer backward: pong.kernels' faster forms (default) "
+        "or torch's own; an experiment made before this option resumes on torch's",
+    )
+    parser.add_argument(
         "--analyse-only",
         action="store_true",
         help="only rebuild the figures and tables from OUT's run records (no training)",
@@ -93,6 +100,7 @@ def run(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             agents=agents,
             repetitions=args.repetitions,
             stage_episode_fractions=args.stage_episode_fractions,
+            kernels=args.kernels,
         )
         summary = run_experiment(
             args.preset,
@@ -107,6 +115,7 @@ def run(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                 agents=agents,
                 repetitions=args.repetitions,
                 stage_episode_fractions=args.stage_episode_fractions,
+                kernels=args.kernels,
             ),
         )
     except ExperimentError as err:

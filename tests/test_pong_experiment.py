@@ -15,6 +15,7 @@ from pong.experiment import (
     ExperimentError,
     customise_config,
     experiment_config,
+    prepare_output,
     run_experiment,
 )
 from pong.records import RUNS_DIR, load_runs
@@ -149,6 +150,7 @@ def test_script_runs_from_repo_root_and_rejects_unknown_preset(tmp_path):
         (["--workers", "two"], "--workers must be a positive integer"),
         (["--backend", "slurm"], "unknown backend"),
         (["--out", "{blocker}/sub"], "not writable"),
+        (["--kernels", "cuda"], "--kernels must be one of fast, torch, got 'cuda'"),
     ],
 )
 def test_cli_bad_input_gives_one_line_error_before_work(tmp_path, capsys, args, message):
@@ -225,7 +227,11 @@ def test_customise_config_validates_and_keeps_the_preset_without_options():
     )
     assert custom["agents"] == ["PDAC", "NPDAC"] and custom["repetitions"] == 4
     assert custom["stage_episodes"] == [1845, 2820, 3405] and "stage_frames" not in custom
+    plain = customise_config(config, kernels="torch")
+    assert plain["ppo"] == {**config["ppo"], "kernels": "torch"}
+    assert config["ppo"]["kernels"] == "fast"  # the preset's own is left as it was
     for kwargs in (
+        {"kernels": "cuda"},
         {"agents": ["XAC"]},
         {"repetitions": 0},
         {"stage_episode_fractions": [0.3, 0.2, 0.5]},
@@ -336,17 +342,23 @@ def test_config_records_the_seeding_and_a_legacy_config_keeps_the_old_seeds():
         run_configs({**config, "seeding": "other"})
 
 
-def test_a_legacy_experiment_resumes_with_its_old_seeds(tmp_path, monkeypatch):
+def _record_runs_instead_of_training(monkeypatch) -> list:
+    """Replace training by a stand-in (in process, workers=1) that lists the RunConfigs run."""
     import pong.experiment
 
     seen = []
 
-    def fake_train_run(cfg):  # in process (workers=1): no training
+    def fake_train_run(cfg):
         seen.append(cfg)
         return {"agent": cfg.agent, "rep": cfg.rep, "frames": 10, "max_test_reward": 0.0,
                 "wall_s": 0.1, "policy_zip": b"zip"}
 
     monkeypatch.setattr(pong.experiment, "train_run", fake_train_run)
+    return seen
+
+
+def test_a_legacy_experiment_resumes_with_its_old_seeds(tmp_path, monkeypatch):
+    seen = _record_runs_instead_of_training(monkeypatch)
     out = tmp_path / "legacy"
     out.mkdir()
     legacy = {k: v for k, v in experiment_config("smoke", seed=2).items() if k != "seeding"}
@@ -359,3 +371,34 @@ def test_a_legacy_experiment_resumes_with_its_old_seeds(tmp_path, monkeypatch):
     run_experiment("smoke", tmp_path / "new", seed=2, workers=1, progress=False, analyse=False)
     assert json.loads((tmp_path / "new" / "config.json").read_text())["seeding"] == "seedsequence"
     assert {c.seeding for c in seen} == {"seedsequence"}
+
+
+def test_an_experiment_from_before_the_kernels_setting_resumes_on_torchs_layers(
+    tmp_path, monkeypatch
+):
+    seen = _record_runs_instead_of_training(monkeypatch)
+    config = experiment_config("smoke", seed=2)
+    assert config["ppo"]["kernels"] == "fast"
+    old = {**config, "ppo": {k: v for k, v in config["ppo"].items() if k != "kernels"}}
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(old, indent=2))
+    summary = run_experiment("smoke", out, seed=2, workers=1, progress=False, analyse=False)
+    assert summary["ran"] == 4 and {c.ppo.kernels for c in seen} == {"torch"}
+    assert json.loads((out / "config.json").read_text()) == json.loads(json.dumps(old))
+    # the committed thesis experiment is such a one, and still resumes
+    committed = json.loads((REPO / "results" / "epd-thesis" / "config.json").read_text())
+    assert "kernels" not in committed["ppo"]
+    resumed = prepare_output(
+        _copy_config(committed, tmp_path / "thesis"), experiment_config("thesis")
+    )
+    assert json.loads(json.dumps(resumed)) == committed
+    seen.clear()
+    run_experiment("smoke", tmp_path / "new", seed=2, workers=1, progress=False, analyse=False)
+    assert {c.ppo.kernels for c in seen} == {"fast"}
+
+
+def _copy_config(config, out):
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(config, indent=2))
+    return out
