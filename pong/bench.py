@@ -1,11 +1,15 @@
-"""Speed benchmarks: the batched game's raw steps/s, the VecEnv with lean and full infos, and PPO
-training steps/s of this project's setup against the previous setup and stable-baselines3's
-defaults, each printed next to its baseline, all on one thread.
+"""Speed benchmarks: the batched game's raw steps/s, the VecEnv with lean and full infos, the
+faster layer forms of pong.kernels against torch's, and PPO training steps/s of this project's
+setup against the same with torch's layers, the previous setup and stable-baselines3's defaults,
+each printed next to its baseline, all on one thread. It also prints the cap that the networks'
+matrix products alone put on PPO training at the measured matrix-product rate, and what a test
+of 50 games costs beside the training between two tests.
 
-Rates are steps per CPU second of this process (``time.process_time``), so they measure one
-thread's throughput even on a machine shared with other jobs; the wall-clock rate is printed
-beside each PPO figure. The PPO setups are trained in alternating rounds and each one's best
-round is reported.
+Rates are steps per CPU second of this process (``time.process_time``); the wall-clock rate is
+printed beside each PPO figure. CPU time does not shield the figures from other jobs: a busy
+machine slows each CPU second too (shared caches and memory bandwidth), so run it on an idle
+machine and compare ratios within one run. The PPO setups are trained in alternating rounds and
+each one's best round is reported, so a change of load hits every setup alike.
 """
 
 from __future__ import annotations
@@ -13,14 +17,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 
 from pong.agents import PREVIOUS_PPO_SETTINGS, PPOSettings, configure_torch, make_ppo
 from pong.epd_pong import EPDPongEnv
-from pong.game import BatchedPong
+from pong.game import BatchedPong, PongParams
+from pong.kernels import SigmoidTanh, narrow_first_layers
+from pong.training import policy_actions, sb3_policy_actions
 from pong.vec_env import make_vec_env
 
 RAW_TARGET = 1_000_000
@@ -94,7 +100,76 @@ def single_env_steps_per_s(steps: int = 20_000, seed: int = 0) -> float:
     return _rate(steps, loop).cpu
 
 
+def _seconds_per_call(fn: Callable[[], object], repeats: int) -> float:
+    """CPU seconds per call of fn, after 5 warm-up calls."""
+    def calls(n: int) -> None:
+        for _ in range(n):
+            fn()  # each result dropped at once: held results would time the allocator
+
+    calls(5)
+    return 1.0 / _rate(repeats, lambda: calls(repeats)).cpu
+
+
+def kernel_seconds(batch: int = 1024, width: int = 128, inputs: int = 6,
+                   repeats: int = 200) -> dict[str, float]:
+    """CPU seconds per call of tanh (torch's and SigmoidTanh's, forward) and of the first
+    layer's forward and backward (nn.Linear's and NarrowInputLinear's) on one minibatch."""
+    x = torch.randn(batch, width)
+    out = {"tanh_torch": _seconds_per_call(lambda: torch.tanh(x), repeats),
+           "tanh_fast": _seconds_per_call(lambda: SigmoidTanh()(x), repeats)}
+    obs = torch.randn(batch, inputs)
+    grad = torch.randn(batch, width)
+    for name, narrow in (("first_layer_torch", False), ("first_layer_fast", True)):
+        layer = torch.nn.Linear(inputs, width)
+        if narrow:
+            narrow_first_layers(layer)
+        out[name] = _seconds_per_call(lambda layer=layer: layer(obs).backward(grad), repeats)
+    return out
+
+
+def matmul_flops_per_s(batch: int = 1024, width: int = 128, repeats: int = 200) -> float:
+    """FLOP/s of one hidden layer's matrix product (batch x width by width x width)."""
+    x, w = torch.randn(batch, width), torch.randn(width, width)
+    return 2 * batch * width * width / _seconds_per_call(lambda: x @ w, repeats)
+
+
+def matmul_flops_per_frame(settings: PPOSettings, inputs: int = 6, actions: int = 3) -> float:
+    """FLOPs of the actor's and critic's matrix products per frame trained: one forward pass in
+    the rollout, then n_epochs of forward and backward (weight gradients for every layer,
+    input gradients for all but the first)."""
+    arch = settings.net_arch
+    nets = [[inputs, *arch["pi"], actions], [inputs, *arch["vf"], 1]]
+    forward = sum(a * b for dims in nets for a, b in zip(dims, dims[1:]))
+    first = sum(dims[0] * dims[1] for dims in nets)
+    backward = 2 * forward - first
+    return 2.0 * (forward + settings.n_epochs * (forward + backward))
+
+
+def test_step_seconds(settings: PPOSettings, games: int = 50, steps: int = 500,
+                      seed: int = 0, act: Callable = policy_actions) -> float:
+    """CPU seconds per step of the test loop (the agent's network acting in ``games`` games,
+    through ``act``, as :func:`pong.training.run_test` does), whatever the policy plays."""
+    small = replace(settings, n_envs=8, batch_size=8 * settings.n_steps)  # the same network
+    model = make_ppo(make_vec_env(8, seed=seed), small, seed)
+    venv = make_vec_env(games, seed=seed + 1)
+    obs = venv.reset()
+
+    def loop() -> None:
+        nonlocal obs
+        for _ in range(steps):
+            obs = venv.step(act(model, obs, deterministic=False))[0]
+
+    return 1.0 / _rate(steps, loop).cpu
+
+
 Trainer = Callable[[int], Rate]
+
+# Other rollout and minibatch shapes of the same 4,096 frames an update and 4 epochs, measured
+# beside this project's, for tuning (each frame still takes 4 gradient passes)
+TUNING: dict[str, PPOSettings] = {
+    "512 games x 8 steps": PPOSettings(n_envs=512, n_steps=8),
+    "minibatch 4,096": PPOSettings(batch_size=4096),
+}
 
 
 def ppo_trainer(
@@ -167,16 +242,33 @@ def run_benchmarks(quick: bool = False) -> dict[str, float]:
         f"{single:,.0f} steps/s   ratio {full / single:.1f}x"
     )
     new = PPOSettings()
+    torch_kernels = PPOSettings(kernels="torch")
     old = PREVIOUS_PPO_SETTINGS
+    kernels = kernel_seconds(repeats=200 // scale)
+    print("Layers on a 1,024-frame minibatch, one thread (microseconds per call)")
+    for part, what in (("tanh", "forward"), ("first_layer", "6 -> 128, forward and backward")):
+        t, f = kernels[f"{part}_torch"], kernels[f"{part}_fast"]
+        print(f"  {part:<12} pong.kernels {f * 1e6:>8,.0f} us   torch {t * 1e6:>8,.0f} us   "
+              f"ratio {t / f:.2f}x   ({what})")
+    flops, per_frame = matmul_flops_per_s(repeats=200 // scale), matmul_flops_per_frame(new)
+    cap = flops / per_frame
+    print(
+        f"  matrix products: {flops / 1e9:.1f} GFLOP/s (1,024 x 128 by 128 x 128); "
+        f"{per_frame / 1e3:,.0f} kFLOP per frame trained cap PPO at "
+        f"{cap:,.0f} steps/s"
+    )
     steps = 131_072 // scale
     rates = best_rates(
         {
             "project": (ppo_trainer(new), steps),
+            "torch_kernels": (ppo_trainer(torch_kernels), steps),
+            **{name: (ppo_trainer(settings), steps) for name, settings in TUNING.items()},
             "previous": (ppo_trainer(old, full_info=True, validate_args=True), steps),
             "default": (sb3_default_trainer(), 4096 // (2 if quick else 1)),
         }
     )
     project, previous, default = rates["project"], rates["previous"], rates["default"]
+    plain = rates["torch_kernels"]
     print("PPO training, one thread (steps per CPU second, best of 2 alternating rounds; wall")
     print("clock rate in brackets)")
     print(
@@ -187,6 +279,12 @@ def run_benchmarks(quick: bool = False) -> dict[str, float]:
             f"{new.n_epochs} epochs, lean infos (target {PPO_TARGET:,})",
         )
     )
+    print(_ppo_line("same, torch's layers", plain, "nn.Tanh and nn.Linear"))
+    for name, settings in TUNING.items():
+        rate = rates[name]
+        shape = f"{settings.n_envs} x {settings.n_steps}, batch {settings.batch_size}"
+        print(_ppo_line(f"same, {name}", rate,
+                        f"ratio to this project {rate.cpu / project.cpu:.2f}x ({shape})"))
     print(
         _ppo_line(
             "previous setup",
@@ -197,16 +295,42 @@ def run_benchmarks(quick: bool = False) -> dict[str, float]:
     )
     print(_ppo_line("SB3 defaults, one env", default, "n_steps 2048, batch 64, 10 epochs"))
     print(
-        f"  ratios: this project / previous {project.cpu / previous.cpu:.2f}x, "
+        f"  ratios: this project / torch's layers {project.cpu / plain.cpu:.2f}x, "
+        f"this project / previous {project.cpu / previous.cpu:.2f}x, "
         f"this project / SB3 defaults {project.cpu / default.cpu:.1f}x, "
         f"previous / SB3 defaults {previous.cpu / default.cpu:.1f}x"
     )
+    test_rounds = [(test_step_seconds(new, steps=500 // scale),
+                    test_step_seconds(new, steps=500 // scale, act=sb3_policy_actions))
+                   for _ in range(5)]  # alternating rounds, each path's best
+    test_step, sb3_test_step = (min(r[i] for r in test_rounds) for i in (0, 1))
+    limit = PongParams().max_frames
+    test_s, train_s = test_step * limit, 100 * 1000 / project.cpu
+    print("Tests (50 games after every 100 training episodes), one thread")
+    print(
+        f"  test loop {test_step * 1e3:.2f} ms per step, against {sb3_test_step * 1e3:.2f} ms "
+        f"through SB3's policy (same actions; {sb3_test_step / test_step:.2f}x; best of 5 "
+        f"alternating rounds)\n"
+        f"  {test_s:.2f} s for a test whose "
+        f"longest game reaches the {limit:,}-frame limit,\n  against {train_s:.2f} s to train "
+        f"100 episodes of 1,000 frames at this project's rate (tests "
+        f"{test_s / (test_s + train_s):.0%} of the time)"
+    )
     return {
+        "test_step_s": test_step,
+        "test_step_sb3_s": sb3_test_step,
         "raw_game": raw,
         "vec_env": lean,
         "vec_env_full_info": full,
         "single_env": single,
+        "tanh_fast_s": kernels["tanh_fast"],
+        "tanh_torch_s": kernels["tanh_torch"],
+        "first_layer_fast_s": kernels["first_layer_fast"],
+        "first_layer_torch_s": kernels["first_layer_torch"],
+        "matmul_flops_per_s": flops,
+        "ppo_matmul_cap": cap,
         "ppo_project": project.cpu,
+        "ppo_torch_kernels": plain.cpu,
         "ppo_previous": previous.cpu,
         "ppo_sb3_default": default.cpu,
     }
