@@ -237,7 +237,8 @@ def test_too_few_simulations_for_the_misspecification_test_is_one_line(setup, tm
 def test_timing_gives_every_method_the_rise_duration_and_needs_a_timed_bank(setup, tmp_path,
                                                                            capsys):
     root, model_path, subjects, _ = setup
-    args = ["--templates", str(root), "--timing", "--out", str(tmp_path / "o"), str(subjects[0])]
+    args = ["--templates", str(root), "--timing", "--preset", "smoke", "--out", str(tmp_path / "o"),
+            str(subjects[0])]  # smoke budgets: this checks what the timing reaches, not accuracy
     assert evaluate_human_main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "field duration: --timing needs a --bank" in err[0]

@@ -29,7 +29,7 @@ def test_perturbed_starts_keep_the_first_one_noise_free_and_are_seeded():
 def test_optimal_templates_load_and_resume(tmp_path):
     out = tmp_path / "optimal"
     lines: list[str] = []
-    write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
+    write_optimal_templates(out, (0.9, 0.8), trials=2, log=lines.append)
     ds = load_dataset(out)
     assert len(ds.units) == 4 and len(ds.usable_units) == 4
     X, omega, trial = ds.trial_trajectories()
@@ -37,15 +37,15 @@ def test_optimal_templates_load_and_resume(tmp_path):
     assert ds.manifest["config"]["spread"]["how"] == "start pose perturbed"
     assert all(u.success_rate == 1.0 for u in ds.units)
     lines.clear()
-    write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
+    write_optimal_templates(out, (0.9, 0.8), trials=2, log=lines.append)
     assert lines == []  # every unit was on disk: nothing solved again
     # a lost unit is solved again from the chain a run not stopped would have had: the same
-    lost = out / "units" / "omega_0.90" / "trial_002"  # trial 2 goes down: 0.9 after 1.0
+    lost = out / "units" / "omega_0.80" / "trial_002"  # trial 2 goes down: 0.8 after 0.9
     before = json.loads((lost / "unit.json").read_text())["metadata"]
     shutil.rmtree(lost)
-    write_optimal_templates(out, (1.0, 0.9), trials=2, log=lines.append)
+    write_optimal_templates(out, (0.9, 0.8), trials=2, log=lines.append)
     after = json.loads((lost / "unit.json").read_text())["metadata"]
-    assert [line.split(":")[0] for line in lines] == ["omega 0.90 trial 2"]  # anchors on disk
+    assert [line.split(":")[0] for line in lines] == ["omega 0.80 trial 2"]  # anchors on disk
     assert after["start_won"] == before["start_won"]
     assert after["predicted_return"] == pytest.approx(before["predicted_return"], abs=1e-6)
 
