@@ -21,12 +21,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
+from stable_baselines3 import PPO
 
 from pong.agents import PREVIOUS_PPO_SETTINGS, PPOSettings, configure_torch, make_ppo
 from pong.epd_pong import EPDPongEnv
 from pong.game import BatchedPong, PongParams
 from pong.kernels import SigmoidTanh, narrow_first_layers
-from pong.training import policy_actions, sb3_policy_actions
+from pong.training import policy_actions
 from pong.vec_env import make_vec_env
 
 RAW_TARGET = 1_000_000
@@ -143,6 +144,14 @@ def matmul_flops_per_frame(settings: PPOSettings, inputs: int = 6, actions: int 
     first = sum(dims[0] * dims[1] for dims in nets)
     backward = 2 * forward - first
     return 2.0 * (forward + settings.n_epochs * (forward + backward))
+
+
+def sb3_policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarray:
+    """The test loop's actions through SB3's policy (``_predict``: distribution objects), its
+    previous path and the baseline of :func:`pong.training.policy_actions`: the same draws."""
+    with torch.no_grad():
+        actions = model.policy._predict(torch.as_tensor(obs), deterministic=deterministic)
+    return actions.numpy()
 
 
 def test_step_seconds(settings: PPOSettings, games: int = 50, steps: int = 500,

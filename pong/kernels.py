@@ -18,10 +18,14 @@ import torch
 from torch import nn
 
 
+def _sigmoid_tanh(x: torch.Tensor) -> torch.Tensor:
+    return torch.sigmoid(x * 2).mul_(2).sub_(1)
+
+
 class _SigmoidTanh(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:
-        y = torch.sigmoid(x * 2).mul_(2).sub_(1)
+        y = _sigmoid_tanh(x)
         ctx.save_for_backward(y)
         return y
 
@@ -36,7 +40,7 @@ class SigmoidTanh(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not torch.is_grad_enabled():  # acting: the same values without autograd's overhead
-            return torch.sigmoid(x * 2).mul_(2).sub_(1)
+            return _sigmoid_tanh(x)
         return _SigmoidTanh.apply(x)
 
 

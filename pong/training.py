@@ -111,14 +111,6 @@ def policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarr
         return torch.multinomial(probs, 1, True).reshape(-1).numpy()
 
 
-def sb3_policy_actions(model: PPO, obs: np.ndarray, deterministic: bool) -> np.ndarray:
-    """The same actions through SB3's policy (``_predict``: distribution objects), the test
-    loop's previous path; kept as the baseline of ``squatsim bench pong``."""
-    with torch.no_grad():
-        actions = model.policy._predict(torch.as_tensor(obs), deterministic=deterministic)
-    return actions.numpy()
-
-
 def run_test(model: PPO, venv: VecEnv, deterministic: bool) -> dict[str, Any]:
     """Play the first episode of every env of venv with the model; summed reward and lengths."""
     n = venv.num_envs
