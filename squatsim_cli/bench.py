@@ -1,5 +1,5 @@
 """Speed measurements, each against its baseline or target: ``bench env``, ``bench training``,
-``bench optimal``, ``bench irl``, ``bench pong`` (the Pong measurements are
+``bench optimal``, ``bench bank``, ``bench irl``, ``bench pong`` (the Pong measurements are
 ``squatsim_cli.bench_pong``)."""
 
 from __future__ import annotations
@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -401,6 +402,71 @@ Benchmark the EPD Pong: game steps/s, VecEnv and PPO training throughput.
 Each figure is printed beside its baseline, all on one thread (see squatsim_cli/bench_pong.py).
 Example: squatsim bench pong --quick
 """
+
+
+BANK = """\
+Speed-up of a bank's rises on N workers against one (the project's one runner).
+
+The same bank (--n rises of squatsim optimal bank --noisy --reference DIR, a noisy reference grid,
+or without --noisy-reference the noise-free optima) is solved twice from scratch in temporary
+folders: by one worker in this process (the baseline), then by --workers spawned processes
+(squatsim.optimal.shards), each solving every N-th rise. Prints the wall seconds of each, the
+speed-up and its ratio to the ideal N, and checks that both made the same rises.
+Example: squatsim bench bank --n 8 --workers 2
+"""
+
+
+def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim bench bank`` (``scripts/bench_bank.py``)."""
+    parser = options.parser(prog, BANK)
+    parser.add_argument("--n", type=int, default=8, help="rises in the bank (default 8)")
+    options.add_workers(parser, 2, note="the run measured against one worker")
+    parser.add_argument("--noisy-reference", type=Path, default=None,
+                        help="a noisy reference grid (default: the shipped "
+                             "results/optimal-stochastic-grid when in a checkout; 'none': the "
+                             "noise-free optima)")
+    options.add_seed(parser, 1, what="the bank's draws")
+    args = parser.parse_args(argv)
+    if args.n < 1 or args.workers < 2:
+        parser.error("need --n >= 1 and --workers >= 2")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import json
+
+    from squatsim.optimal.noisy_reference import solve_noisy_bank
+    from squatsim.optimal.reference import solve_bank
+    from squatsim.optimal.shards import solve_sharded
+    from squatsim.physics.task import WELL_POSED_TASK
+
+    grid = args.noisy_reference
+    if grid is None:
+        grid = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
+    if str(grid) == "none":
+        solve, kwargs, what = solve_bank, {}, "noise-free optima"
+    else:
+        solve, kwargs = solve_noisy_bank, {"reference": grid}
+        what = f"noisy reference from {grid}"
+    kwargs.update(seed=args.seed, task=dict(WELL_POSED_TASK))
+    walls, rises = {}, {}
+    for workers in (1, args.workers):
+        folder = Path(tempfile.mkdtemp(prefix="squatsim-bench-bank-"))
+        t0 = time.perf_counter()
+        try:
+            solve_sharded(solve, folder, args.n, workers=workers, log=None, **kwargs)
+        except (ValueError, RuntimeError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        walls[workers] = time.perf_counter() - t0
+        rises[workers] = sorted(
+            (r["index"], r["steps"], r["success"]) for r in
+            (json.loads(p.read_text()) for p in (folder / "solutions").glob("*.json")))
+        shutil.rmtree(folder, ignore_errors=True)
+        print(f"{workers} worker(s): {args.n} rises ({what}) in {walls[workers]:7.1f} s wall")
+    n = args.workers
+    speedup = walls[1] / walls[n]
+    same = "the same" if rises[1] == rises[n] else "NOT the same"
+    print(f"speed-up on {n} workers against 1: {speedup:.2f}x (ideal {n}x; {speedup / n:.2f} of "
+          f"it); {same} rises (index, steps, success) in both runs")
+    return 0
 
 
 def pong(argv: Sequence[str] | None = None, prog: str | None = None) -> int:

@@ -14,6 +14,7 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from squatsim_cli import options
@@ -29,6 +30,9 @@ Example: squatsim irl human my_trials.csv --out runs/me
              --model runs/irl/irl_dann.pt --out runs/subjects
 """
 
+#: the push gain of the env and of every bank unless the experiment says otherwise (eq. 12)
+DEFAULT_GAIN = 30.0
+
 SUBJECTS_HELP = """\
 subjects' own bodies (--subjects):
   The table is a CSV with columns subject, height_m, mass_kg, sex (male/female). Each body's
@@ -41,6 +45,13 @@ subjects' own bodies (--subjects):
 Example: squatsim irl human data/demo-subjects/subject0*.csv --templates data/templates-optimal \\
              --subjects data/demo-subjects/subjects.csv --bank-cache runs/body-banks \\
              --truth data/demo-subjects/truth.csv --out runs/subjects-own-body
+
+the experiment (--perturbation-gain, --motor-noise):
+  The banks are made for the lab's push gain (default 30, the env's) and, with --motor-noise,
+  for a body with that motor noise (each rise the noisy body's reference, executed once with
+  its own noise; slower to build). Both are part of each bank's cache key and are recorded in
+  OUT/experiment.json. Without --subjects, giving either builds one such bank for the
+  reference body and evaluates every file on it.
 """
 
 
@@ -89,6 +100,18 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                    help="seed of the banks' draws of omega, starts and noise (default 1)")
     g.add_argument("--search", choices=("parabola", "pattern"), default="parabola",
                    help="the solver's search over the step count (docs/deviations.md O2)")
+    options.add_workers(g, 1, note="processes each body bank is solved in")
+    options.add_backend(g)
+    e = p.add_argument_group("the experiment (its banks are built and cached as for own bodies)")
+    e.add_argument("--perturbation-gain", type=float, default=DEFAULT_GAIN,
+                   help="the lab's push gain (eq. 12; default %(default)s)")
+    e.add_argument("--motor-noise", type=float, default=0.0, metavar="C",
+                   help="the body's torque noise SD per unit of command (default 0: the "
+                        "noise-free optima; the v2 env's is 0.02)")
+    e.add_argument("--motor-noise-floor", type=float, default=0.0, metavar="SD",
+                   help="torque noise SD at zero command, of the limit (default 0; v2: 0.005)")
+    e.add_argument("--motor-noise-lowpass", type=float, default=0.04, metavar="SECONDS",
+                   help="the noise's activation low-pass (default %(default)s s)")
     a = p.parse_args(argv)
     if a.templates is None:
         from squatsim.resources import data_path
@@ -97,7 +120,17 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     if not 0 < a.alpha < 1:
         p.error(f"--alpha must be in (0, 1), got {a.alpha}")
     methods = [m.strip() for m in a.methods.split(",") if m.strip()]
-    if a.subjects is None:
+    if not 0 <= a.perturbation_gain <= 100:
+        p.error(f"--perturbation-gain must be in [0, 100], got {a.perturbation_gain}")
+    for name in ("motor_noise", "motor_noise_floor"):
+        if not 0 <= getattr(a, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be in [0, 1), got {getattr(a, name)}")
+    experiment = (a.perturbation_gain != DEFAULT_GAIN or a.motor_noise > 0
+                  or a.motor_noise_floor > 0)
+    if a.subjects is None and experiment and a.bank is not None:
+        p.error("--bank: give either a bank or the experiment's --perturbation-gain / "
+                "--motor-noise, which build one for the reference body")
+    if a.subjects is None and not experiment:
         from irl.evaluate import evaluate_human
 
         return evaluate_human(files=a.files, templates=a.templates, out=a.out, model=a.model,
@@ -110,6 +143,17 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             p.error(f"--{name} does not apply with --subjects (each body has a bank of its own)")
     if a.bank_size < 1 or a.bank_observations < 1:
         p.error("--bank-size and --bank-observations must be >= 1")
+    if a.workers < 1:
+        p.error(f"--workers must be >= 1, got {a.workers}")
+    if a.backend not in ("local", "ray"):
+        p.error(f"--backend must be local or ray, got {a.backend!r}")
+    try:
+        from squatsim.physics.noise import MotorNoise
+
+        a.noise = (MotorNoise(a.motor_noise, a.motor_noise_floor, a.motor_noise_lowpass)
+                   if a.motor_noise > 0 or a.motor_noise_floor > 0 else None)
+    except ValueError as err:
+        p.error(f"--motor-noise: {err}")
     from irl.human import METHOD_NAMES
 
     unknown = [m for m in methods if m not in METHOD_NAMES]
@@ -119,10 +163,13 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 
 
 def own_bodies(a: argparse.Namespace, methods: list[str]) -> int:
-    """``squatsim irl human --subjects``: the banks of the table's bodies, then the evaluation."""
+    """``squatsim irl human --subjects`` (or with the experiment's settings alone): the banks of
+    the table's bodies (or of the reference body) for the experiment, then the evaluation."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from irl.evaluate import evaluate_human_groups
+    from plumbing.files import write_json_atomic
     from squatsim.optimal.options import named_task
+    from squatsim.physics.body import REFERENCE_BODY
     from squatsim.studies.body_banks import (
         BankSpec,
         SubjectsTableError,
@@ -131,30 +178,40 @@ def own_bodies(a: argparse.Namespace, methods: list[str]) -> int:
         read_subjects,
     )
 
-    try:
-        table = read_subjects(a.subjects)
-    except SubjectsTableError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    groups, failed = group_by_body(a.files, table, table=a.subjects, units=a.units,
-                                   forward_sign=a.forward_sign)
+    if a.subjects is None:  # the experiment's bank on the reference body, for every file
+        groups, failed = [([REFERENCE_BODY], list(a.files))], []
+    else:
+        try:
+            table = read_subjects(a.subjects)
+        except SubjectsTableError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        groups, failed = group_by_body(a.files, table, table=a.subjects, units=a.units,
+                                       forward_sign=a.forward_sign)
     for msg in failed:
         print(f"error: {msg}", file=sys.stderr)
+    solver = replace(named_task("well-posed", a.search)[1],
+                     perturbation_gain=a.perturbation_gain)
     spec = BankSpec(n=a.bank_size, seed=a.bank_seed, observations=a.bank_observations,
-                    solver=named_task("well-posed", a.search)[1])
+                    solver=solver, motor_noise=a.noise)
     banks = []
     for who, files in groups:
-        label = "+".join(s.subject for s in who)
+        label = "+".join(getattr(s, "subject", "reference-body") for s in who)
         try:
-            banks.append((label, files, body_bank(who[0], spec, a.bank_cache,
-                                                  log=lambda m: print(m, flush=True))))
-        except ValueError as exc:
+            banks.append((label, files, body_bank(
+                who[0], spec, a.bank_cache, log=lambda m: print(m, flush=True),
+                workers=a.workers, backend=a.backend, ray_address=a.ray_address)))
+        except (ValueError, RuntimeError) as exc:
             msg = f"{label}: body bank: {exc}"
             print(f"error: {msg}", file=sys.stderr)
             failed.append(msg)
     if not banks:
         print("error: no subject could be evaluated", file=sys.stderr)
         return 2
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    write_json_atomic(Path(a.out) / "experiment.json", {
+        **spec.experiment(), "banks": {label: str(bank) for label, _, bank in banks},
+        "bank": {"n": spec.n, "seed": spec.seed, "observations": spec.observations}})
     return evaluate_human_groups(banks, a.templates, a.out, failed=failed,
                                  methods=methods, units=a.units,
                                  forward_sign=a.forward_sign, truth=a.truth,

@@ -153,15 +153,20 @@ A bank of optimal rises at omegas drawn from U(0, 1), for parameter recovery.
 Resumable. Each rise is the reference solver's optimum from its own perturbed start, replayed in
 the simulator, observed at --rate Hz with --noise-mm mm of Gaussian noise, and stored as its
 x = f(y) path with its rise duration (comtraj.rise_duration). Solutions go to OUT/solutions/ as
-they finish; the bank is OUT/bank.npz. Several processes may share one bank with --shard I/N;
-the last one to finish (or a plain re-run) writes bank.npz.
+they finish; the bank is OUT/bank.npz. --workers N solves it in N parallel processes (--backend
+ray: as Ray tasks, on a cluster); several separate processes may instead share one bank with
+--shard I/N, and the last one to finish (or a plain re-run) writes bank.npz.
 
 With --noisy, each rise is instead the noisy body's reference at its omega (squatsim optimal
 stochastic, the v2 body's noise), executed once on that body from the env's noisy start with
-its own noise draw; --start-noise does not apply.
+its own noise draw; --start-noise does not apply. With --reference DIR (a folder squatsim
+optimal stochastic wrote, e.g. results/optimal-stochastic-grid), each rise's reference is one
+solve with the back-off interpolated between that grid's omegas, instead of its own back-off
+iteration (several times faster).
 
 Example: squatsim optimal bank --n 200 --seed 1 --out runs/optimal-bank/train
-         squatsim optimal bank --noisy --n 400 --seed 1 --out runs/noisy-bank/train
+         squatsim optimal bank --noisy --reference results/optimal-stochastic-grid --n 400 \
+             --seed 1 --workers 2 --out runs/noisy-bank/train
          squatsim irl recovery --train-bank runs/optimal-bank/train/bank.npz \\
              --test-bank runs/optimal-bank/test/bank.npz --out runs/recovery-optimal
 """
@@ -190,23 +195,37 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         help="observations of each rise in the bank, each with its own noise "
                              "(rows of one group; default 1)")
     parser.add_argument("--shard", type=_shard, default=(0, 1), help="I/N: this process's share")
+    options.add_workers(parser, 1, note="each solves every N-th rise")
+    options.add_backend(parser)
     parser.add_argument("--noisy", action="store_true",
                         help="rises of the noisy body's reference, each executed once with its "
                              "own noise (squatsim.optimal.noisy_reference.solve_noisy_bank)")
+    parser.add_argument("--reference", type=Path, default=None,
+                        help="with --noisy: a noisy reference grid (squatsim optimal stochastic's "
+                             "OUT) whose back-offs each rise interpolates")
     options.add_body(parser, what="the body that rises")
     _add_safe_com_x(parser)
     _add_search(parser)
     _add_bank_file(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
+    if args.reference is not None and not args.noisy:
+        parser.error("--reference applies only with --noisy")
     if args.n < 1:
         parser.error(f"--n must be >= 1, got {args.n}")
     if args.observations < 1:
         parser.error(f"--observations must be >= 1, got {args.observations}")
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.backend not in ("local", "ray"):
+        parser.error(f"--backend must be local or ray, got {args.backend!r}")
+    if args.shard != (0, 1) and (args.workers > 1 or args.backend != "local"):
+        parser.error("--shard: give either --shard or --workers/--backend, not both")
     window = _bank_window(parser, args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from squatsim.optimal.options import TaskOptionError, task_and_config
     from squatsim.optimal.reference import bank_from_solutions, solution_files, solve_bank
+    from squatsim.optimal.shards import solve_sharded
 
     try:
         body = options.body(args)
@@ -219,15 +238,18 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     except TaskOptionError as err:
         _task_error(parser, err)
     try:
+        kwargs = {"seed": args.seed, "body": body, "task": task, "config": config}
         if args.noisy:
-            from squatsim.optimal.noisy_reference import solve_noisy_bank
+            from squatsim.optimal.noisy_reference import solve_noisy_bank as solve
 
-            solve_noisy_bank(args.out, args.n, seed=args.seed, body=body, task=task,
-                             config=config, shard=args.shard[0], shards=args.shard[1])
+            kwargs["reference"] = args.reference
         else:
-            solve_bank(args.out, args.n, seed=args.seed, start_noise=args.start_noise,
-                       body=body, task=task, shard=args.shard[0], shards=args.shard[1],
-                       config=config)
+            solve, kwargs["start_noise"] = solve_bank, args.start_noise
+        if args.shard != (0, 1):
+            solve(args.out, args.n, shard=args.shard[0], shards=args.shard[1], **kwargs)
+        else:
+            solve_sharded(solve, args.out, args.n, workers=args.workers, backend=args.backend,
+                          ray_address=args.ray_address, **kwargs)
         done = len(solution_files(args.out, args.n))
         if done < args.n:
             print(f"{done} of {args.n} rises solved; {args.bank_file} is written when all are")
@@ -235,7 +257,7 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise_mm / 1000,
                                      seed=args.seed, rise_window=window, n=args.n,
                                      observations=args.observations)
-    except ValueError as err:
+    except (ValueError, RuntimeError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result.save(args.out / args.bank_file)
@@ -281,7 +303,7 @@ def merge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             seed = int(json.loads((args.out / "config.json").read_text())["seed"])
         result = bank_from_solutions(args.out, rate=args.rate, noise=args.noise_mm / 1000,
                                      seed=seed, rise_window=window)
-    except ValueError as err:
+    except (ValueError, RuntimeError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result.save(args.out / args.bank_file)
@@ -546,6 +568,13 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="the noise's activation low-pass (default %(default)s s)")
     g.add_argument("--perturbation-gain", type=float, default=30.0,
                    help="the push's gain (eq. 12; default %(default)s)")
+    g.add_argument("--safety", choices=("com_x", "xcom_heel"), default="com_x",
+                   help="what the safety term charges: the lean missing to 1.5 foot lengths "
+                        "ahead of the MTP (default), or the extrapolated COM's margin to the heel "
+                        "missing to --safe-xcom-margin (docs/deviations.md S23)")
+    g.add_argument("--safe-xcom-margin", type=float, default=1.0, metavar="FEET",
+                   help="with --safety xcom_heel: the margin target, foot lengths from the heel "
+                        "(default %(default)s: the toe)")
     s = parser.add_argument_group("the back-off iteration")
     s.add_argument("--kappa", type=float, default=3.0,
                    help="standard deviations each limit is backed off by (default %(default)s)")
@@ -553,6 +582,9 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="re-solves after the first (default %(default)s)")
     s.add_argument("--episodes", type=int, default=64,
                    help="Monte-Carlo rollouts per iterate (default %(default)s)")
+    s.add_argument("--limits", default="support,torque,joints,finish",
+                   help="comma list of the limits backed off, of support, torque, joints, "
+                        "finish (default all)")
     parser.add_argument("--eval-episodes", type=int, default=256,
                         help="rollouts that judge each omega's result (default %(default)s)")
     parser.add_argument("--baselines", action="store_true",
@@ -569,22 +601,30 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     from squatsim.optimal.reference import GRID
     from squatsim.optimal.stochastic import StochasticConfig
     from squatsim.physics.noise import MotorNoise
-    from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK
+    from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
 
     try:
         noise = MotorNoise(args.motor_noise, args.motor_noise_floor, args.motor_noise_lowpass)
         config = StochasticConfig(motor_noise=noise, kappa=args.kappa,
                                   iterations=args.iterations, episodes=args.episodes,
-                                  seed=args.seed)
+                                  seed=args.seed, limits=tuple(
+                                      v.strip() for v in args.limits.split(",") if v.strip()))
         body = options.body(args)
     except ValueError as err:
         parser.error(str(err))
     from squatsim.optimal.nlp import OptimalConfig
 
     solver = OptimalConfig(**WELL_POSED_PHYSICS, perturbation_gain=args.perturbation_gain)
+    task = dict(WELL_POSED_TASK)
+    if args.safety != "com_x":
+        task.update(safety=args.safety, safe_xcom_margin_feet=args.safe_xcom_margin)
+    try:
+        TaskConfig(**task)
+    except ValueError as err:
+        parser.error(f"--safe-xcom-margin: {err}")
     try:
         summary = write_noisy_reference(args.out, args.omegas or GRID, body=body,
-                                        task=dict(WELL_POSED_TASK), config=solver,
+                                        task=task, config=solver,
                                         stochastic=config, eval_episodes=args.eval_episodes,
                                         baselines=args.baselines)
     except ValueError as err:

@@ -128,6 +128,71 @@ def test_second_call_reads_the_cached_bank_instead_of_solving(tmp_path):
     assert other != path and len(calls) == 2
 
 
+def test_the_experiment_s_push_gain_and_noise_are_part_of_the_key_and_choose_the_solver(
+        tmp_path):
+    from dataclasses import replace
+
+    from squatsim.physics.noise import MotorNoise
+
+    a = SubjectBody("a", 1.68, 64.0, "male")
+    noise = MotorNoise(0.02, 0.005, 0.04)
+    weak = BankSpec(n=2, solver=replace(BankSpec().solver, perturbation_gain=10.0))
+    noisy = BankSpec(n=2, motor_noise=noise)
+    keys = {bank_key(bank_config(a, s)) for s in (BankSpec(n=2), weak, noisy)}
+    assert len(keys) == 3
+    assert bank_config(a, weak)["experiment"] == {"perturbation_gain": 10.0,
+                                                  "motor_noise": None}
+    assert bank_config(a, noisy)["experiment"]["motor_noise"] == noise.record()
+    seen = {}
+
+    def solve(out, n, **kwargs):
+        seen.update(kwargs)
+        return fake_solve([])(out, n, **kwargs)
+
+    body_bank(a, noisy, tmp_path, log=lambda m: None, solve=solve)
+    assert seen["stochastic"].motor_noise == noise and "start_noise" not in seen
+    assert seen["config"].perturbation_gain == 30.0
+    seen.clear()
+    body_bank(a, weak, tmp_path, log=lambda m: None, solve=solve)
+    assert seen["config"].perturbation_gain == 10.0 and "stochastic" not in seen
+    assert seen["start_noise"] == weak.start_noise
+
+
+def test_human_with_the_experiment_s_settings_builds_a_reference_body_bank(tmp_path,
+                                                                          monkeypatch, capsys):
+    import irl.evaluate
+    from squatsim.physics.body import REFERENCE_BODY
+    from squatsim_cli import main
+
+    built, evaluated = [], {}
+
+    def fake_bank(body, spec, cache, *, log=print, **runner):
+        built.append((body, spec))
+        return tmp_path / "bank.npz"
+
+    monkeypatch.setattr(body_banks, "body_bank", fake_bank)
+    monkeypatch.setattr(irl.evaluate, "evaluate_human_groups",
+                        lambda groups, templates, out, **kw: evaluated.update(groups=groups) or 0)
+    f = _subject_csv(tmp_path, "a.csv", ["a"])
+    out = tmp_path / "o"
+    opts = ["irl", "human", str(f), "--templates", "T", "--out", str(out), "--methods", "tm"]
+    assert main([*opts, "--perturbation-gain", "10", "--motor-noise", "0.02",
+                 "--motor-noise-floor", "0.005"]) == 0
+    (body, spec), = built
+    assert body == REFERENCE_BODY and spec.solver.perturbation_gain == 10.0
+    assert spec.motor_noise.record() == {"signal": 0.02, "floor": 0.005, "lowpass": 0.04}
+    assert evaluated["groups"] == [("reference-body", [f], tmp_path / "bank.npz")]
+    record = json.loads((out / "experiment.json").read_text())
+    assert record["perturbation_gain"] == 10.0 and record["motor_noise"]["signal"] == 0.02
+    assert record["banks"] == {"reference-body": str(tmp_path / "bank.npz")}
+    with pytest.raises(SystemExit):
+        main([*opts, "--perturbation-gain", "10", "--bank", "b.npz"])
+    assert "--bank: give either a bank or the experiment's" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*opts, "--motor-noise", "-1"])
+    assert "--motor-noise" in capsys.readouterr().err
+
+
 def _subject_csv(tmp_path, name, subjects):
     trajs = []
     for s in subjects:
@@ -162,7 +227,7 @@ def test_human_with_subjects_builds_a_bank_per_body_and_evaluates_each(tmp_path,
 
     built, evaluated = [], {}
 
-    def fake_bank(body, spec, cache, *, log=print):
+    def fake_bank(body, spec, cache, *, log=print, **runner):
         built.append((body.subject, spec.n, spec.observations, cache))
         return tmp_path / f"{body.subject}.npz"
 

@@ -142,6 +142,35 @@ def test_cost_safety_term_is_the_lean_missing_to_a_target_in_each_bodys_foot_len
         TaskConfig(safe_com_x_feet=-1.0)
 
 
+def test_the_xcom_safety_term_is_the_extrapolated_com_s_heel_margin_missing_to_its_target():
+    """safety="xcom_heel" charges max(0, target - (x + sqrt(h_stand / g) vx - heel_x)): a
+    backward COM velocity costs as a backward lean would, a forward one pays it back, and at
+    or beyond the target nothing is charged."""
+    body = REFERENCE_BODY
+    task = SquatTask(TaskConfig(omega=0.2, safety="xcom_heel"), body)
+    tc = np.sqrt(standing_com_height(body) / 9.81)
+    assert task.xcom_time == pytest.approx(tc) and task.safe_xcom_margin == body.foot_length
+    for com, vel in (((0.05, 0.8), (0.0, 0.2)), ((0.05, 0.8), (-0.3, 0.2)),
+                     ((-0.02, 0.7), (0.1, 0.0))):
+        margin = com[0] + tc * vel[0] - body.heel_x
+        terms = _evaluate(task, com=com, vel=vel)[2]
+        assert terms["reward_safety"][0] == pytest.approx(
+            -0.8 * max(0.0, body.foot_length - margin) / body.foot_length)
+    backward = _evaluate(task, vel=(-0.3, 0.2))[2]["reward_safety"][0]
+    assert backward < _evaluate(task, vel=(0.0, 0.2))[2]["reward_safety"][0]
+    far = body.foot_length + body.heel_x + 0.01  # XCoM past the target: free
+    assert _evaluate(task, com=(far, 0.8), vel=(0.0, 0.0))[2]["reward_safety"][0] == 0.0
+    lean = SquatTask(TaskConfig(omega=0.2), body)  # the default ignores the velocity
+    assert _evaluate(lean, vel=(-0.3, 0.2))[2]["reward_safety"][0] == pytest.approx(
+        _evaluate(lean, vel=(0.3, 0.2))[2]["reward_safety"][0])
+    env = SquatToStandEnv(safety="xcom_heel", safe_xcom_margin_feet=0.5)
+    assert env.task_config.safety == "xcom_heel" and env.task_config.safe_xcom_margin_feet == 0.5
+    with pytest.raises(ValueError, match="safety must be one of"):
+        TaskConfig(safety="cop")
+    with pytest.raises(ValueError, match="safe_xcom_margin_feet"):
+        TaskConfig(safe_xcom_margin_feet=3.0)
+
+
 def test_recorded_tasks_read_their_safety_target_and_compare_by_what_they_pay():
     from squatsim.physics.task import THESIS_TASK, WELL_POSED_TASK, recorded_task, same_rewards
 

@@ -17,6 +17,8 @@ _TASK_COMMON = {
     "fail_base": -100.0, "fail_height": 400.0, "fail_abs_height": True, "com_x_scale": None,
     "effort_scale": 1.0, "charge_last_step": False, "success_steps": 1, "success_height": 0.99,
     "success_speed": 0.1, "head_fail_fraction": 0.5, "time_limit": 8.0,
+    # the safety measure became a setting later; every version measures the COM's lean
+    "safety": "com_x", "safe_xcom_margin_feet": 1.0,
 }
 _PHYSICS_COMMON = {"frame_skip": 10, "perturbation_gain": 30.0, "joint_damping": 0.0,
                    "friction": None, "omega_range": None, "start_depth": 1.0,

@@ -369,3 +369,39 @@ def test_with_the_success_test_passed_steps_in_a_row_the_solution_is_still_the_s
     rep = replay(solution, task=task, config=CONFIG)
     assert rep.success and len(rep.time) - 1 == solution.steps
     assert rep.episode_return == pytest.approx(solution.predicted_return, abs=0.05)
+
+
+@pytest.mark.slow
+def test_with_the_xcom_safety_measure_the_solution_is_still_the_simulators():
+    """The XCoM safety option (TaskConfig.safety="xcom_heel"): the solver's objective charges
+    the extrapolated COM's heel margin as the env does, so the replay earns its return, and its
+    safety terms are the env's formula on the replayed states."""
+    from pathlib import Path
+
+    from squatsim.optimal.nlp import load_solution
+
+    task = TaskConfig(omega=0.5, safety="xcom_heel", **WELL_POSED_TASK)
+    seed = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+                         / "solutions" / "omega_0.50_trial_001.npz")
+    solution = OptimalSolver(task=task, config=CONFIG).solve(0.5, warm_start=seed)
+    assert solution.converged
+    rep = replay(solution, task=task, config=CONFIG)
+    assert rep.success
+    assert rep.episode_return == pytest.approx(solution.predicted_return, abs=0.05)
+    # the lean-based optimum, replayed in the XCoM task, earns no more than this one
+    assert replay(seed, task=task, config=CONFIG).episode_return <= (
+        solution.predicted_return + 0.05)
+
+
+@pytest.mark.parametrize("support", ["foot", "thesis"])
+def test_every_substep_s_equations_of_motion_are_constraints_with_either_support(support):
+    """The NLP ties every 2 ms substep's three accelerations to the torques, whatever the
+    support: with the pinned MTP (no support limits) the substep function has one output,
+    and reading it as a list once kept one equation of 3 x 10 x steps."""
+    from squatsim.optimal.nlp import FRAME_SKIP
+
+    config = OptimalConfig(**{**WELL_POSED_PHYSICS, "support": support})
+    steps = 4
+    nlp = _problem(REFERENCE_BODY, TASK, config, steps)
+    equalities = int(np.sum((nlp.lbg == 0.0) & (nlp.ubg == 0.0)))
+    assert equalities == 3 + 3 * steps * FRAME_SKIP  # the start, then every substep's

@@ -164,3 +164,65 @@ def test_a_noisy_bank_records_one_noisy_rise_per_draw_and_resumes(tmp_path):
         assert len(bank) == sum(r["success"] for r in records)
     with pytest.raises(ValueError, match="field 'stochastic'"):
         solve_noisy_bank(out, 2, seed=3, stochastic=StochasticConfig(iterations=1), log=None)
+
+
+def test_the_backoff_between_grid_omegas_is_linear_in_omega_and_the_nearest_outside():
+    from squatsim.optimal.noisy_reference import interpolated_backoff
+
+    def flat(v: float, steps: int = 4) -> BackOff:
+        return BackOff(np.full((steps, 3), v), np.full((steps, 3), 2 * v),
+                       np.full((steps, 3), 3 * v), np.array([v, v]))
+
+    grid = [0.2, 0.4, 0.8]
+    offs = [flat(1.0), flat(3.0, steps=6), flat(5.0)]
+    mid = interpolated_backoff(grid, offs, 0.3, 5)
+    assert mid.steps == 5
+    assert np.allclose(mid.support, 2.0) and np.allclose(mid.joints, 6.0)
+    assert np.allclose(mid.finish, 2.0)
+    assert np.allclose(interpolated_backoff(grid, offs, 0.7, 4).torque, 2 * 4.5)
+    assert np.allclose(interpolated_backoff(grid, offs, 0.0, 4).support, 1.0)  # below: nearest
+    assert np.allclose(interpolated_backoff(grid, offs, 1.0, 4).support, 5.0)  # above: nearest
+    assert np.allclose(interpolated_backoff([0.5], [flat(7.0)], 0.1, 3).support, 7.0)
+
+
+@pytest.mark.slow
+def test_a_bank_from_the_committed_grid_solves_each_rise_once_with_its_backoff(tmp_path):
+    """Each rise of a bank made from the committed reference grid is one solve with the
+    back-off interpolated between the grid's omegas, recorded as such; a grid made with other
+    noise settings is refused with the file and field named."""
+    from squatsim.optimal.noisy_reference import solve_noisy_bank
+
+    grid = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
+    task = json.loads((grid / "manifest.json").read_text())["task"]
+    out = solve_noisy_bank(tmp_path / "bank", 2, seed=5, task=task, reference=grid, log=None)
+    config = json.loads((out / "config.json").read_text())
+    assert config["reference"]["omegas"] == pytest.approx([i / 10 for i in range(11)])
+    records = [json.loads(p.read_text()) for p in sorted((out / "solutions").glob("*.json"))]
+    assert len(records) == 2
+    for r in records:
+        assert [h["backoff"] for h in r["iterates"]] == ["interpolated"]
+        assert r["iterates"][0]["converged"] and len(r["com"]) == len(r["time"])
+    with pytest.raises(ValueError, match=r"manifest.json: field 'stochastic.kappa'"):
+        solve_noisy_bank(tmp_path / "other", 1, seed=5, task=task, reference=grid, log=None,
+                         stochastic=StochasticConfig(kappa=2.0))
+
+
+def test_only_the_named_limits_are_backed_off(rise):
+    from squatsim.optimal.stochastic import spread_backoff
+
+    solution, task = rise
+    controller = tracking_controller(solution, task=task)
+    runs = closed_loop_rollouts(controller, 1.0, 0.01, 8, 0, task=task,
+                                motor_noise=DEFAULT_NOISE)
+    full = spread_backoff(runs, controller, 3.0)
+    assert full.support.max() > 0 and full.torque.max() > 0 and full.joints.max() > 0
+    some = spread_backoff(runs, controller, 3.0, limits=("support", "finish"))
+    assert np.array_equal(some.support, full.support)
+    assert np.array_equal(some.finish, full.finish)
+    assert not some.torque.any() and not some.joints.any()
+    assert StochasticConfig(limits=("finish", "support")).limits == ("support", "finish")
+    assert StochasticConfig(limits=("support",)).record()["limits"] == ["support"]
+    with pytest.raises(ValueError, match="stochastic: limits must be some of support, torque"):
+        StochasticConfig(limits=("support", "heel"))
+    with pytest.raises(ValueError, match="stochastic: limits"):
+        StochasticConfig(limits=())

@@ -45,11 +45,14 @@ class SquatToStandEnv(gym.Env):
     | running   | ``height_weight * min(h_hat, 0)``       | reward_height     |
     |           | ``- omega * (|a|_2 / sqrt(3) / effort_scale) ** effort_power`` | reward_effort |
     |           | ``- (1 - omega) * max(0, safe_com_x - COM_x) / com_x_scale`` | reward_safety |
+    | (xcom_heel) | ``- (1 - omega) * max(0, margin - XCoM_heel) / com_x_scale`` | reward_safety |
     | (thesis)  | ``h_hat``, the same effort, ``+ (1 - omega) * COM_x / com_x_scale`` | as above |
     | success   | ``success_reward`` (1000)               | reward_terminal   |
     | failure   | ``fail_base - fail_height * |h_hat|``   | reward_terminal   |
 
-    ``h_hat = h / h_stand - 1`` with h the COM height and ``h_stand`` that of the standing pose.
+    ``h_hat = h / h_stand - 1`` with h the COM height and ``h_stand`` that of the standing pose;
+    ``XCoM_heel = COM_x + sqrt(h_stand / g) dCOM_x/dt - heel_x``, the extrapolated COM's margin
+    to the heel (Hof et al. 2005), and ``margin`` is ``safe_xcom_margin_feet`` foot lengths.
     Success: COM height >= 99 % of ``h_stand`` and COM speed <= 0.1 m/s. Failure: a joint outside
     its range, the head below 50 % of stature, a non-finite state, ``time_limit`` reached, or
     (``support="foot"``) the feet leaving the floor or sliding (``lost_footing``). The
@@ -73,6 +76,8 @@ class SquatToStandEnv(gym.Env):
     | reward              | "cost"           | no step pays (S14); "thesis": eq. 14 as printed |
     | safe_com_x_feet     | 1.5              | with "cost": lean (feet) where safety costs 0 |
     | safe_com_x          | None             | that target in metres (overrides safe_com_x_feet) |
+    | safety              | "com_x"          | "xcom_heel": the XCoM's heel margin (S23)      |
+    | safe_xcom_margin_feet | 1.0            | with "xcom_heel": margin (feet) costing 0      |
     | effort_power        | 2                | 2: the square of eq. 13's norm (S15); 1: the norm |
     | height_weight       | 0.1              | weight of h_hat in the running reward (thesis: 1) |
     | support             | "foot"           | COP in the foot (S17); "thesis": pinned, +-limit |
@@ -94,6 +99,8 @@ class SquatToStandEnv(gym.Env):
     ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
 
     ## Version History
+    * v2: v1 on a noisy body (docs/deviations.md S21): each joint's torque gets Gaussian noise
+      of SD ``0.02 |u| + 0.005`` of its limit, low-passed with 40 ms, seeded by the env's seed.
     * v1: the well-posed task (docs/deviations.md S14-S17): the feet can only push on the floor
       (``support="foot"``), the push resists rising only, every step costs (``reward="cost"``),
       squared effort, height weight 0.1, a safety target 1.5 foot lengths ahead of the MTP.
@@ -129,6 +136,8 @@ class SquatToStandEnv(gym.Env):
         reward: str = "cost",
         safe_com_x_feet: float = SAFE_COM_X_FEET,
         safe_com_x: float | None = None,
+        safety: str = "com_x",
+        safe_xcom_margin_feet: float = 1.0,
         effort_power: float = 2.0,
         height_weight: float = 0.1,
         support: str = "foot",
@@ -154,7 +163,8 @@ class SquatToStandEnv(gym.Env):
             omega=omega, success_reward=success_reward, fail_base=fail_base,
             fail_height=fail_height, fail_abs_height=fail_abs_height, com_x_scale=com_x_scale,
             effort_scale=effort_scale, reward=reward, safe_com_x=safe_com_x,
-            safe_com_x_feet=safe_com_x_feet,
+            safe_com_x_feet=safe_com_x_feet, safety=safety,
+            safe_xcom_margin_feet=safe_xcom_margin_feet,
             effort_power=effort_power, height_weight=height_weight,
             time_limit=time_limit, charge_last_step=charge_last_step,
             success_steps=success_steps,

@@ -534,7 +534,8 @@ class _Shooting:
         U, S = controls[0:3, :], controls[3, :]
         U_sub = ca.repmat(U, FRAME_SKIP, 1)
         U_sub = ca.reshape(U_sub, 3, n_sub)  # each control step's torque for its ten substeps
-        sub_out = substep.map(n_sub)(Q[:, :-1], QD[:, :-1], QD[:, 1:], U_sub)
+        # call(): a list of outputs even when there is one (no support limits: support="thesis")
+        sub_out = substep.map(n_sub).call([Q[:, :-1], QD[:, :-1], QD[:, 1:], U_sub])
         after = slice(FRAME_SKIP, None, FRAME_SKIP)  # the states after each control step
         com, vel, head = view.map(steps)(Q[:, after], QD[:, after])
 
@@ -573,7 +574,8 @@ class _Shooting:
             effort = ca.sqrt(ca.sum1(U ** 2) + _EFFORT_EPS ** 2) / (np.sqrt(3) * task.effort_scale)
         h_hat = com[1, :] / h_stand - 1.0
         if task.reward == "cost":
-            constrain(S - (rules.safe_com_x - com[0, :]) / rules.com_x_scale, 0.0, np.inf)
+            constrain(S - rules.safety_shortfall(com[0, :], vel[0, :]) / rules.com_x_scale,
+                      0.0, np.inf)
             safety = -(1.0 - omega) * S
             h_term = ca.fmin(h_hat, 0.0)
         else:

@@ -37,9 +37,11 @@ from squatsim.optimal.nlp import (
 )
 from squatsim.optimal.reference import _refuse_other_settings
 from squatsim.optimal.stochastic import (
+    LIMITS,
     Z95,
     StochasticConfig,
     StochasticSolution,
+    _between,
     judge,
     solve_stochastic,
 )
@@ -143,6 +145,14 @@ def _middle_out(omegas: list[float]) -> list[tuple[float, float | None]]:
     return pairs
 
 
+def _with_limits(record: dict) -> dict:
+    """A record's stochastic settings with the limits it backed off: all of them, for the
+    records made before ``StochasticConfig.limits``."""
+    if isinstance(record.get("stochastic"), dict):
+        record = {**record, "stochastic": {"limits": list(LIMITS), **record["stochastic"]}}
+    return record
+
+
 def _save_backoff(backoff: BackOff, path: Path) -> None:
     with atomic_file(path, "wb") as fh:
         np.savez(fh, support=backoff.support, torque=backoff.torque, joints=backoff.joints,
@@ -170,8 +180,8 @@ def write_noisy_reference(out: str | Path, omegas, *, body: BodyModel = REFERENC
     manifest = out / "manifest.json"
     if manifest.exists():
         wanted = json.loads(json.dumps(record))
-        _refuse_other_settings(manifest, json.loads(manifest.read_text()), wanted,
-                               tuple(wanted))
+        _refuse_other_settings(manifest, _with_limits(json.loads(manifest.read_text())),
+                               wanted, tuple(wanted))
     else:
         write_json_atomic(manifest, record)
     base_task = TaskConfig(**task_kwargs)
@@ -252,12 +262,17 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
                      body: BodyModel = REFERENCE_BODY, task: dict | None = None,
                      config: OptimalConfig = OptimalConfig(),
                      stochastic: StochasticConfig = StochasticConfig(iterations=1),
+                     reference: str | Path | None = None,
                      shard: int = 0, shards: int = 1, log=print) -> Path:
     """``n`` noisy rises at omegas drawn uniformly from [0, 1]: for each, the reference at its
-    omega (:func:`~squatsim.optimal.stochastic.solve_stochastic`, in order of omega, each from
-    the last one's rise and back-off), executed once on the noisy body from the env's noisy
-    start, with its own noise draw (seeded by ``seed`` and the draw's index). One record per
-    rise in ``out/solutions`` in :func:`~squatsim.optimal.reference.solve_bank`'s format, so
+    omega, executed once on the noisy body from the env's noisy start, with its own noise draw
+    (seeded by ``seed`` and the draw's index). The reference at an omega is, by default, the
+    back-off fixed point of :func:`~squatsim.optimal.stochastic.solve_stochastic` (in order of
+    omega, each from the last one's rise and back-off); with ``reference`` (a folder
+    :func:`write_noisy_reference` wrote on the same body, task and settings), it is one solve
+    with the back-off interpolated in omega between that grid's two nearest omegas
+    (:func:`interpolated_backoff`). One record per rise in ``out/solutions`` in
+    :func:`~squatsim.optimal.reference.solve_bank`'s format, so
     :func:`~squatsim.optimal.reference.bank_from_solutions` observes them (finished rises
     are skipped: a re-run resumes; ``shard`` of ``shards`` takes every ``shards``-th draw)."""
     if n < 1 or not 0 <= shard < shards:
@@ -275,12 +290,22 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
         "backoff_max_iter": BACKOFF_MAX_ITER,
         "execution": "one noisy rollout of the reference per draw, seed 10_000_000 + seed * "
                      "100_000 + index, the env's start noise"}))
+    grid = None
+    if reference is not None:
+        grid = ReferenceGrid.read(reference, body=body, task=task_kwargs, config=config,
+                                  stochastic=stochastic)
+        record["reference"] = grid.record()
     config_path = out / "config.json"
     if config_path.exists():
         begun = json.loads(config_path.read_text())
-        _refuse_other_settings(config_path, begun, record, ("seed", "body", "task", "optimal",
-                                                            "stochastic", "backoff_max_iter",
-                                                            "execution"))
+        def comparable(r: dict) -> dict:  # the grid by what it holds, not where it lies
+            grid_record = r.get("reference")
+            return {**r, "reference": None if grid_record is None else {
+                k: v for k, v in grid_record.items() if k != "path"}}
+
+        _refuse_other_settings(config_path, comparable(_with_limits(begun)), comparable(record),
+                               ("seed", "body", "task", "optimal", "stochastic",
+                                "backoff_max_iter", "execution", "reference"))
         if n > begun.get("n", 0):
             write_json_atomic(config_path, {**begun, "n": n})
     else:
@@ -294,10 +319,14 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
             continue
         omega = float(omegas[i])
         t0 = time.process_time()
-        sol = solve_stochastic(omega, body=body, task=base_task, config=config,
-                               stochastic=stochastic,
-                               warm_start=None if last is None else last.nominal,
-                               backoff=None if last is None else last.backoff, solver=solver)
+        if grid is None:
+            sol = solve_stochastic(omega, body=body, task=base_task, config=config,
+                                   stochastic=stochastic,
+                                   warm_start=None if last is None else last.nominal,
+                                   backoff=None if last is None else last.backoff,
+                                   solver=solver)
+        else:
+            sol = grid.solve(omega, solver, None if last is None else last.nominal)
         runs = closed_loop_rollouts(sol.controller, omega, stochastic.start_noise, 1,
                                     10_000_000 + seed * 100_000 + i, body=body,
                                     task=replace(base_task, omega=omega), config=config,
@@ -317,3 +346,91 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
             log(f"rise {i}: omega {omega:.3f}, {rec['termination_reason']}, "
                 f"{rec['solve_seconds']} s CPU")
     return out
+
+
+# -- the reference between the grid's omegas -------------------------------------------------
+
+def interpolated_backoff(omegas: list[float], backoffs: list[BackOff], omega: float,
+                         steps: int) -> BackOff:
+    """The back-off at ``omega`` on ``steps`` control steps: linear in omega between the two
+    nearest of the grid's ``omegas`` (sorted; the nearest one's outside them), each first
+    stretched to ``steps`` (:meth:`BackOff.at`)."""
+    if len(omegas) == 1:
+        return backoffs[0].at(steps)
+    j = int(np.clip(np.searchsorted(omegas, omega), 1, len(omegas) - 1))
+    lo, hi = omegas[j - 1], omegas[j]
+    share = float(np.clip((omega - lo) / (hi - lo), 0.0, 1.0))
+    return _between(backoffs[j - 1].at(steps), backoffs[j].at(steps), share)
+
+
+class ReferenceGrid:
+    """A noisy reference set (:func:`write_noisy_reference`'s folder), read to give the
+    reference between its omegas: one solve with the interpolated back-off."""
+
+    def __init__(self, path: Path, manifest: dict, omegas: list[float],
+                 nominals: list[OptimalSolution], backoffs: list[BackOff]) -> None:
+        self.path, self.manifest = path, manifest
+        self.omegas, self.nominals, self.backoffs = omegas, nominals, backoffs
+
+    @classmethod
+    def read(cls, path: str | Path, *, body: BodyModel, task: dict, config: OptimalConfig,
+             stochastic: StochasticConfig) -> ReferenceGrid:
+        """The grid under ``path``, refused (``ValueError`` naming the file and field) unless
+        it was solved for the same body, task, solver and noise settings."""
+        path = Path(path)
+        manifest_path = path / "manifest.json"
+        if not manifest_path.is_file():
+            raise ValueError(f"{manifest_path}: no noisy reference here (squatsim optimal "
+                             f"stochastic writes one)")
+        manifest = json.loads(manifest_path.read_text())
+        wanted = json.loads(json.dumps({
+            "body": {"height": body.height, "mass": body.mass, "sex": body.sex},
+            "task": task, "optimal": asdict(config)}))
+        _refuse_other_settings(manifest_path, manifest, wanted, tuple(wanted))
+        for key in ("motor_noise", "start_noise", "kappa", "widen"):
+            if manifest["stochastic"].get(key) != stochastic.record()[key]:
+                raise ValueError(f"{manifest_path}: field 'stochastic.{key}' is "
+                                 f"{manifest['stochastic'].get(key)!r}, not "
+                                 f"{stochastic.record()[key]!r}")
+        folders = sorted((f for f in path.glob("omega_*") if (f / "record.json").is_file()),
+                         key=lambda f: json.loads((f / "record.json").read_text())["omega"])
+        if not folders:
+            raise ValueError(f"{path}: no finished omega in the noisy reference")
+        omegas = [float(json.loads((f / "record.json").read_text())["omega"]) for f in folders]
+        return cls(path, manifest, omegas, [load_solution(f / "nominal.npz") for f in folders],
+                   [_load_backoff(f / "backoff.npz") for f in folders])
+
+    def record(self) -> dict:
+        """What a bank records of the grid it was made from."""
+        return {"path": str(self.path), "omegas": self.omegas,
+                "stochastic": self.manifest["stochastic"],
+                "method": "one solve per rise, warm from the rise before it (or the nearest "
+                          "grid omega's), with the back-off linear in omega between the "
+                          "grid's two nearest omegas"}
+
+    def nearest(self, omega: float) -> int:
+        return int(np.argmin(np.abs(np.array(self.omegas) - omega)))
+
+    def solve(self, omega: float, solver: OptimalSolver,
+              warm_start: OptimalSolution | None = None) -> StochasticSolution:
+        """The reference at ``omega``: the rise with the interpolated back-off, else with the
+        nearest grid omega's, else the deterministic optimum (the history says which)."""
+        began = time.process_time()
+        near = self.nearest(omega)
+        warm = warm_start or self.nominals[near]
+        tries = [("interpolated", interpolated_backoff(self.omegas, self.backoffs, omega,
+                                                       warm.steps)),
+                 ("nearest", self.backoffs[near].at(warm.steps)), ("none", None)]
+        for source, backoff in tries:
+            nominal = solver.solve(omega, None, warm, backoff)
+            history = [{"backoff": source, "steps": nominal.steps,
+                        "converged": bool(nominal.converged),
+                        "nominal_return": nominal.predicted_return}]
+            if nominal.converged:
+                break
+        controller = tracking_controller(nominal, solver.body, replace(solver.task,
+                                                                       omega=omega),
+                                         solver.config)
+        return StochasticSolution(
+            nominal, controller, (backoff or BackOff.zero(nominal.steps)).at(nominal.steps),
+            history, time.process_time() - began)

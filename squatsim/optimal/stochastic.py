@@ -44,6 +44,8 @@ DEFAULT_NOISE = MotorNoise.from_env_kwargs(NOISY_BODY)
 MAX_TORQUE_BACKOFF, MAX_JOINT_BACKOFF = 0.4, 0.2
 MAX_SUPPORT_BACKOFF = 0.4
 MAX_FINISH_BACKOFF = (0.01, 0.07)
+#: the limits a reference can back off (:class:`~squatsim.optimal.nlp.BackOff`'s fields)
+LIMITS = ("support", "torque", "joints", "finish")
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,7 @@ class StochasticConfig:
     seed: int = 0
     widen: int = 2  # control steps each back-off is widened by to each side (a step-count
     # change moves the brake by a step or two)
+    limits: tuple[str, ...] = LIMITS  # the limits backed off; the others keep the optimum's
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.kappa) and 0 <= self.kappa <= 10):
@@ -71,13 +74,17 @@ class StochasticConfig:
         if not (isinstance(self.widen, int) and 0 <= self.widen <= 20):
             raise ValueError(f"stochastic: widen must be an integer in [0, 20], got "
                              f"{self.widen!r}")
+        if not self.limits or any(name not in LIMITS for name in self.limits):
+            raise ValueError(f"stochastic: limits must be some of {', '.join(LIMITS)}, got "
+                             f"{self.limits!r}")
+        object.__setattr__(self, "limits", tuple(name for name in LIMITS if name in self.limits))
         if not self.start_noise >= 0:
             raise ValueError(f"stochastic: start_noise must be >= 0, got {self.start_noise}")
 
     def record(self) -> dict:
         return {"motor_noise": self.motor_noise.record(), "start_noise": self.start_noise,
                 "kappa": self.kappa, "iterations": self.iterations, "episodes": self.episodes,
-                "seed": self.seed, "widen": self.widen}
+                "seed": self.seed, "widen": self.widen, "limits": list(self.limits)}
 
 
 @dataclass(frozen=True)
@@ -96,10 +103,12 @@ class StochasticSolution:
 
 
 def spread_backoff(runs: Rollouts, controller: TrackingController, kappa: float,
-                   widen: int = 2, body: BodyModel = REFERENCE_BODY) -> BackOff:
+                   widen: int = 2, body: BodyModel = REFERENCE_BODY,
+                   limits: tuple[str, ...] = LIMITS) -> BackOff:
     """``kappa`` sample SDs, per control step of ``controller``'s rise, of what the rollouts
-    did near each limit: the support's slacks, the feedback's torque, the joint angles and the
-    COM's height and speed after the last step; each at most its ``MAX_*_BACKOFF``."""
+    did near each of ``limits``: the support's slacks, the feedback's torque, the joint angles
+    and the COM's height and speed after the last step; each at most its ``MAX_*_BACKOFF`` (the
+    limits not named: zero)."""
     steps = len(controller.action)
     k = np.arange(steps)
     state = _padded(runs.state[:, 1:], steps)  # the states after each step
@@ -124,10 +133,12 @@ def spread_backoff(runs: Rollouts, controller: TrackingController, kappa: float,
     finish = [np.nanstd(runs.com[:, last, 1]), np.nanstd(runs.com_speed[:, last - 1])]
     weight = body.mass * 9.81
     support_cap = MAX_SUPPORT_BACKOFF * weight * np.array([-body.heel_x, body.toe_x, 1.0])
-    return BackOff(np.minimum(spread(_padded(runs.support_slack, steps)), support_cap),
-                   np.minimum(spread(feedback), MAX_TORQUE_BACKOFF),
-                   np.minimum(spread(state[..., :3]), MAX_JOINT_BACKOFF),
-                   np.minimum(kappa * np.nan_to_num(np.array(finish)), MAX_FINISH_BACKOFF))
+    backoff = BackOff(np.minimum(spread(_padded(runs.support_slack, steps)), support_cap),
+                      np.minimum(spread(feedback), MAX_TORQUE_BACKOFF),
+                      np.minimum(spread(state[..., :3]), MAX_JOINT_BACKOFF),
+                      np.minimum(kappa * np.nan_to_num(np.array(finish)), MAX_FINISH_BACKOFF))
+    return replace(backoff, **{name: np.zeros_like(getattr(backoff, name))
+                               for name in LIMITS if name not in limits})
 
 
 def _padded(x: np.ndarray, steps: int) -> np.ndarray:
@@ -174,7 +185,7 @@ def solve_stochastic(omega: float, *, body: BodyModel = REFERENCE_BODY,
             best = (mean, nominal, controller, backoff)
         if iterate == s.iterations or (iterate > 0 and _settled(history)):
             break
-        wanted = spread_backoff(runs, controller, s.kappa, s.widen, body)
+        wanted = spread_backoff(runs, controller, s.kappa, s.widen, body, s.limits)
         for share in (1.0, 0.5, 0.25):  # towards the spread's back-off, as far as it solves
             trial = _between(backoff.at(wanted.steps), wanted, share)
             candidate = solver.solve(omega, start, warm_start=nominal, backoff=trial)

@@ -21,6 +21,10 @@ RUNNING, SUCCESS, NONFINITE, JOINT_LIMIT, HEAD_LOW, TIME_LIMIT, LOST_FOOTING = r
 REWARD_FORMS = ("cost", "thesis")
 #: Default safety target of the cost form, in foot lengths ahead of the MTP joint (deviation S14).
 SAFE_COM_X_FEET = 1.5
+#: what the cost form's safety term measures: the COM's lean ahead of the MTP (the thesis's
+#: proxy), or the extrapolated COM's margin to the heel (Hof et al. 2005; deviation S23)
+SAFETY_MEASURES = ("com_x", "xcom_heel")
+GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,10 @@ class TaskConfig:
     height_weight: float = 0.1  # weight of h_hat in the running reward (eq. 14: 1)
     safe_com_x_feet: float = SAFE_COM_X_FEET  # safety target, foot lengths ahead of the MTP
     safe_com_x: float | None = None  # the target in metres instead (overrides safe_com_x_feet)
+    #: with "cost": "com_x" charges the lean missing to ``safe_com_x``; "xcom_heel" the
+    #: extrapolated COM's margin to the heel missing to ``safe_xcom_margin_feet`` foot lengths
+    safety: str = "com_x"
+    safe_xcom_margin_feet: float = 1.0  # the XCoM's margin target: 1 foot length = the toe
     success_reward: float = 1000.0
     fail_base: float = -100.0
     fail_height: float = 400.0
@@ -78,6 +86,12 @@ class TaskConfig:
                 and 0.0 <= float(self.safe_com_x_feet) <= 4.0):
             raise ValueError(f"safe_com_x_feet must be a number in [0, 4] foot lengths, got "
                              f"{self.safe_com_x_feet!r}")
+        if self.safety not in SAFETY_MEASURES:
+            raise ValueError(f"safety must be one of {SAFETY_MEASURES}, got {self.safety!r}")
+        if not (isinstance(self.safe_xcom_margin_feet, (int, float))
+                and 0.0 <= float(self.safe_xcom_margin_feet) <= 2.0):
+            raise ValueError(f"safe_xcom_margin_feet must be a number in [0, 2] foot lengths, "
+                             f"got {self.safe_xcom_margin_feet!r}")
         if not (isinstance(self.height_weight, (int, float)) and self.height_weight >= 0):
             raise ValueError(f"height_weight must be a number >= 0, got {self.height_weight!r}")
         if self.effort_power not in (1.0, 2.0):
@@ -103,6 +117,18 @@ class SquatTask:
                            if config.safe_com_x is None else config.safe_com_x)
         ranges = np.array(body.joint_ranges)
         self.q_low, self.q_high = ranges[:, 0], ranges[:, 1]
+        #: the XCoM's time constant sqrt(h / g), on the standing COM height (Hof et al. 2005)
+        self.xcom_time = float(np.sqrt(self.standing_height / GRAVITY))
+        self.heel_x = body.heel_x
+        self.safe_xcom_margin = config.safe_xcom_margin_feet * body.foot_length
+
+    def safety_shortfall(self, com_x, com_vx):
+        """What the cost form's safety term charges (m, >= 0 where the NLP's slack is): the
+        lean missing to ``safe_com_x``, or the XCoM's margin to the heel missing to its target.
+        Works on numpy arrays and on CasADi expressions (the caller takes the max with 0)."""
+        if self.config.safety == "xcom_heel":
+            return self.safe_xcom_margin - (com_x + self.xcom_time * com_vx - self.heel_x)
+        return self.safe_com_x - com_x
 
     def evaluate(
         self,
@@ -137,7 +163,8 @@ class SquatTask:
         effort_term = -w * effort
         if c.reward == "cost":
             h_hat = np.minimum(h_hat, 0.0)
-            safety_term = -(1.0 - w) * np.maximum(self.safe_com_x - com[:, 0], 0.0) \
+            vx = np.where(finite, com_velocity[:, 0], 0.0)
+            safety_term = -(1.0 - w) * np.maximum(self.safety_shortfall(com[:, 0], vx), 0.0) \
                 / self.com_x_scale
         else:
             safety_term = (1.0 - w) * com[:, 0] / self.com_x_scale
@@ -212,4 +239,5 @@ def same_rewards(a: TaskConfig, b: TaskConfig, body: BodyModel) -> bool:
     ta, tb = SquatTask(a, body), SquatTask(b, body)
     return (all(getattr(a, k) == getattr(b, k) for k in keys)
             and abs(ta.com_x_scale - tb.com_x_scale) < 1e-9
-            and (a.reward != "cost" or abs(ta.safe_com_x - tb.safe_com_x) < 1e-6))
+            and (a.reward != "cost" or a.safety != "com_x"
+                 or abs(ta.safe_com_x - tb.safe_com_x) < 1e-6))

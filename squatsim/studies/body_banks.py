@@ -30,6 +30,7 @@ from plumbing.files import write_json_atomic
 from squatsim.optimal.compile_cache import user_cache
 from squatsim.optimal.nlp import ANCHOR_OMEGAS, OptimalConfig
 from squatsim.physics.body import DE_LEVA, BodyModel
+from squatsim.physics.noise import MotorNoise
 from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK
 
 #: columns a subjects table must have
@@ -37,8 +38,9 @@ SUBJECT_COLUMNS = ("subject", "height_m", "mass_kg", "sex")
 #: plausible adult statures (m) and masses (kg); a value outside is taken for a typo or a unit slip
 HEIGHT_RANGE = (1.0, 2.3)
 MASS_RANGE = (30.0, 200.0)
-#: format of ``body-bank.json``; a change of it changes every key
-CACHE_VERSION = 1
+#: format of ``body-bank.json``; a change of it changes every key (2: the experiment, push gain
+#: and motor noise)
+CACHE_VERSION = 2
 #: the packages whose code makes a bank (the body, physics, task, solver, observation): a change
 #: to any of their source files changes every key, so no bank of older code is read back
 BANK_CODE = ("squatsim.physics", "squatsim.optimal", "comtraj")
@@ -126,11 +128,20 @@ class BankSpec:
     noise: float = 0.002
     rise_window: tuple[float, float] = (RISE_ONSET, RISE_END)
     solver: OptimalConfig = field(default_factory=lambda: OptimalConfig(**WELL_POSED_PHYSICS))
+    #: the experiment's motor noise: None for the noise-free body's optima; else each rise is
+    #: the noisy body's reference, executed once with this noise
+    #: (:func:`squatsim.optimal.noisy_reference.solve_noisy_bank`)
+    motor_noise: MotorNoise | None = None
 
     def __post_init__(self) -> None:
         if self.n < 1 or self.observations < 1:
             raise ValueError(f"bank: need n >= 1 and observations >= 1, got {self.n}, "
                              f"{self.observations}")
+
+    def experiment(self) -> dict:
+        """The experiment a bank is for: its push's gain and the body's motor noise."""
+        return {"perturbation_gain": self.solver.perturbation_gain,
+                "motor_noise": None if self.motor_noise is None else self.motor_noise.record()}
 
 
 def bank_config(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec()) -> dict:
@@ -145,6 +156,7 @@ def bank_config(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec()) -> d
         "bank": {"n": spec.n, "seed": spec.seed, "start_noise_rad": spec.start_noise,
                  "observations": spec.observations, "rate_hz": spec.rate, "noise_m": spec.noise,
                  "rise_window": list(spec.rise_window)},
+        "experiment": spec.experiment(),
     }
     return json.loads(json.dumps(config))
 
@@ -184,11 +196,14 @@ def cached_bank(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec(),
 
 def body_bank(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec(),
               cache: str | Path | None = None, *, log: Callable[[str], None] = print,
-              solve: Callable[..., object] | None = None) -> Path:
+              solve: Callable[..., object] | None = None, workers: int = 1,
+              backend: str = "local", ray_address: str | None = None) -> Path:
     """The bank file of ``body``: read from the cache if its key is there, else solved (resuming
-    an interrupted build of the same key), written and recorded. ``solve`` replaces
+    an interrupted build of the same key) in ``workers`` shards
+    (:func:`squatsim.optimal.shards.solve_sharded`), written and recorded. ``solve`` replaces
     :func:`squatsim.optimal.reference.solve_bank` (tests)."""
     from squatsim.optimal.reference import bank_from_solutions, solve_bank
+    from squatsim.optimal.shards import solve_sharded
 
     config = bank_config(body, spec)
     folder = _entry(config, cache)
@@ -197,13 +212,24 @@ def body_bank(body: SubjectBody | BodyModel, spec: BankSpec = BankSpec(),
     if path.is_file():
         log(f"body bank ({what}): reusing {path} (key {folder.name})")
         return path
-    log(f"body bank ({what}): building {spec.n} optimal rises in {folder} (key {folder.name}; "
-        f"resumable)")
+    kind = "optimal" if spec.motor_noise is None else "noisy reference"
+    log(f"body bank ({what}; push gain {spec.solver.perturbation_gain:g}, motor noise "
+        f"{spec.experiment()['motor_noise']}): building {spec.n} {kind} rises in {folder} "
+        f"(key {folder.name}; resumable)")
     folder.mkdir(parents=True, exist_ok=True)
     model = body if isinstance(body, BodyModel) else body.body()
-    (solve or solve_bank)(folder, spec.n, seed=spec.seed, start_noise=spec.start_noise,
-                          body=model, task=dict(WELL_POSED_TASK), config=spec.solver,
-                          anchors=ANCHOR_OMEGAS, log=log)
+    if spec.motor_noise is None:
+        solve, how = solve or solve_bank, {"start_noise": spec.start_noise,
+                                           "anchors": ANCHOR_OMEGAS}
+    else:
+        from squatsim.optimal.noisy_reference import solve_noisy_bank
+        from squatsim.optimal.stochastic import StochasticConfig
+
+        solve = solve or solve_noisy_bank
+        how = {"stochastic": StochasticConfig(motor_noise=spec.motor_noise, iterations=1)}
+    solve_sharded(solve, folder, spec.n, workers=workers, backend=backend,
+                  ray_address=ray_address, log=log, seed=spec.seed, body=model,
+                  task=dict(WELL_POSED_TASK), config=spec.solver, **how)
     bank = bank_from_solutions(folder, rate=spec.rate, noise=spec.noise, seed=spec.seed,
                                rise_window=spec.rise_window, n=spec.n,
                                observations=spec.observations)
