@@ -21,8 +21,8 @@ Moco's exampleSquatToStand (run by --moco-python, a Python with opensim: pip ins
 solved on our body: foot welded (the MTP pinned), torque limits as the actuators' optimal
 forces, from our squat at rest to upright at rest, the integral of squared controls, 25 mesh
 intervals; once with the final time free and once fixed at the example's 1 s. Our solver solves
-the well-posed task at --omega with the push's gain --push-gain, cold from --initial-steps and
-again from the step count it found, then each --variants what-if from there: pinned (a foot 100
+the well-posed task at --omega with the push's gain --perturbation-gain, cold from
+--initial-steps and again from the step count it found, then each --variants what-if from there: pinned (a foot 100
 times as long, no margin, no minimum load: the foot-support limits never bind, as with a weld),
 charge-last (the last step pays its effort), success-N (the success test must pass N steps in a
 row), no-height (no height term), moco-like (all four). Writes OUT/comparison.json (both sides'
@@ -67,7 +67,7 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         help="a Python that imports opensim (default $SQUATSIM_MOCO_PYTHON, "
                              "else this one)")
     parser.add_argument("--omega", type=float, default=1.0, help="our task's omega (default 1)")
-    parser.add_argument("--push-gain", type=float, default=0.0,
+    parser.add_argument("--perturbation-gain", type=float, default=0.0,
                         help="our push's gain (default 0: no push, as Moco's)")
     parser.add_argument("--initial-steps", type=int, default=90,
                         help="our cold solve's first step count (default 90, OptimalConfig's)")
@@ -141,7 +141,7 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     def ours(name: str, initial_steps: int, support: str = "foot",
              changes: dict | None = None) -> int:
         print(f"ours: {name} ...", flush=True)
-        sol, cpu = study.solve_ours(body, omega=args.omega, push_gain=args.push_gain,
+        sol, cpu = study.solve_ours(body, omega=args.omega, push_gain=args.perturbation_gain,
                                     support=support, initial_steps=initial_steps,
                                     task_changes=changes)
         traj = study.ours_trajectory(sol)
@@ -154,7 +154,8 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             "objective": -sol.predicted_return,
             # the last step's effort, which the thesis's task leaves free
             "last_step_effort": float((sol.action[-1] ** 2).sum() * CONTROL_DT),
-            "settings": {"omega": args.omega, "push_gain": args.push_gain, "support": support,
+            "settings": {"omega": args.omega, "push_gain": args.perturbation_gain,
+                         "support": support,
                          "foot_length_factor": study.PINNED_FOOT if support == "pinned" else 1.0,
                          "task_changes": changes or {}},
             "trajectory": {"time": sol.time.tolist(), "q": sol.q.tolist(),
