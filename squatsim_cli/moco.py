@@ -22,8 +22,9 @@ solved on our body: foot welded (the MTP pinned), torque limits as the actuators
 forces, from our squat at rest to upright at rest, the integral of squared controls, 25 mesh
 intervals; once with the final time free and once fixed at the example's 1 s. Our solver solves
 the well-posed task at --omega with the push's gain --perturbation-gain, cold from
---initial-steps and again from the step count it found, then each --variants what-if from there: pinned (a foot 100
-times as long, no margin, no minimum load: the foot-support limits never bind, as with a weld),
+--initial-steps and again from the step count it found, then each --variants what-if from
+there: pinned (a foot 100 times as long, no margin, no minimum load: the foot-support limits
+never bind, as with a weld),
 charge-last (the last step pays its effort), success-N (the success test must pass N steps in a
 row), no-height (no height term), moco-like (all four). Writes OUT/comparison.json (both sides'
 metrics, settings, CPU times, versions) and prints a table. Takes about ten minutes on one core.
