@@ -446,7 +446,7 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         solve, kwargs = solve_noisy_bank, {"reference": grid}
         what = f"noisy reference from {grid}"
     kwargs.update(seed=args.seed, task=dict(WELL_POSED_TASK))
-    walls, rises = {}, {}
+    walls, rises, solver_cpu = {}, {}, {}
     for workers in (1, args.workers):
         folder = Path(tempfile.mkdtemp(prefix="squatsim-bench-bank-"))
         t0 = time.perf_counter()
@@ -456,16 +456,20 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             print(f"error: {err}", file=sys.stderr)
             return 2
         walls[workers] = time.perf_counter() - t0
-        rises[workers] = sorted(
-            (r["index"], r["steps"], r["success"]) for r in
-            (json.loads(p.read_text()) for p in (folder / "solutions").glob("*.json")))
+        records = [json.loads(p.read_text()) for p in (folder / "solutions").glob("*.json")]
+        rises[workers] = sorted((r["index"], r["steps"], r["success"]) for r in records)
+        solver_cpu[workers] = sum(r["solve_seconds"] for r in records)
         shutil.rmtree(folder, ignore_errors=True)
-        print(f"{workers} worker(s): {args.n} rises ({what}) in {walls[workers]:7.1f} s wall")
+        print(f"{workers} worker(s): {args.n} rises ({what}) in {walls[workers]:7.1f} s wall; "
+              f"the rises' own solver time {solver_cpu[workers]:7.1f} s")
     n = args.workers
     speedup = walls[1] / walls[n]
-    same = "the same" if rises[1] == rises[n] else "NOT the same"
+    same = len(set(rises[1]) & set(rises[n]))
     print(f"speed-up on {n} workers against 1: {speedup:.2f}x (ideal {n}x; {speedup / n:.2f} of "
-          f"it); {same} rises (index, steps, success) in both runs")
+          f"it; worker start-up included); {same} of {args.n} rises the same (index, steps, "
+          f"success) in both runs; solver time {solver_cpu[n] / solver_cpu[1]:.2f}x the one "
+          f"worker's (each shard warm-starts a rise from its own previous one, further away in "
+          f"omega)")
     return 0
 
 

@@ -16,6 +16,10 @@ from pathlib import Path
 from plumbing.parallel import BACKENDS, run_jobs, worker_init
 
 
+def _quiet(message: str) -> None:
+    """A worker's log when the caller wants none (module level: it pickles)."""
+
+
 def _one_shard(solve: Callable[..., object], out: str, n: int, kwargs: dict,
                shards: int, shard: int) -> int:
     """Shard ``shard`` of ``shards``: the rises it solved (a worker's job)."""
@@ -43,8 +47,8 @@ def solve_sharded(solve: Callable[..., object], out: str | Path, n: int, *, work
         solve(out, n, log=log, **kwargs)
         return Path(out)
     # workers log to their own stdout, flushed per line (the caller's log need not pickle)
-    job = partial(_one_shard, solve, str(out), n,
-                  {**kwargs, "log": partial(print, flush=True)}, workers)
+    worker_log = partial(print, flush=True) if log else _quiet
+    job = partial(_one_shard, solve, str(out), n, {**kwargs, "log": worker_log}, workers)
     failed = []
     for shard, outcome in run_jobs(job, list(range(workers)), workers=workers, backend=backend,
                                    initializer=worker_init, ray_address=ray_address):
