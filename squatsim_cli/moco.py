@@ -28,6 +28,8 @@ never bind, as with a weld),
 charge-last (the last step pays its effort), success-N (the success test must pass N steps in a
 row), no-height (no height term), moco-like (all four). Writes OUT/comparison.json (both sides'
 metrics, settings, CPU times, versions) and prints a table. Takes about ten minutes on one core.
+With --noisy-reference DIR (squatsim optimal stochastic's OUT at the same push gain), the noisy
+body's reference at --omega is a row too: its nominal rise, as solved there.
 Example: squatsim optimal moco --moco-python /work/moco-venv/bin/python --out
          results/moco-comparison
 """
@@ -77,6 +79,10 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                              + ", ".join(VARIANTS))
     parser.add_argument("--success-steps", type=int, default=5,
                         help="steps in a row of the success what-if (default 5: 0.1 s)")
+    parser.add_argument("--noisy-reference", type=Path, default=None, metavar="DIR",
+                        help="a noisy reference set (squatsim optimal stochastic's OUT, solved "
+                             "at the same --perturbation-gain): its nominal rise at --omega as "
+                             "a row too")
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
     if not 0.0 <= args.omega <= 1.0:
@@ -85,6 +91,20 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         parser.error(f"--success-steps: must be in [2, 100], got {args.success_steps}")
     if not 10 <= args.initial_steps <= 399:
         parser.error(f"--initial-steps: must be in [10, 399], got {args.initial_steps}")
+    if args.noisy_reference is not None:
+        from comtraj import omega_folder
+
+        manifest = args.noisy_reference / "manifest.json"
+        noisy = args.noisy_reference / omega_folder(args.omega)
+        if not manifest.is_file() or not (noisy / "record.json").is_file():
+            print(f"{parser.prog}: error: {noisy / 'record.json'}: no noisy reference at omega "
+                  f"{args.omega:g} here", file=sys.stderr)
+            return 2
+        gain = json.loads(manifest.read_text())["optimal"]["perturbation_gain"]
+        if gain != args.perturbation_gain:
+            print(f"{parser.prog}: error: {manifest}: field 'optimal.perturbation_gain' is "
+                  f"{gain}, not --perturbation-gain {args.perturbation_gain}", file=sys.stderr)
+            return 2
     version = _opensim_version(args.moco_python)
     if version is None:
         print(f"{parser.prog}: error: opensim is not importable by {args.moco_python}: pip "
@@ -163,6 +183,22 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                            "qd": sol.qd.tolist(), "u": sol.action.tolist()}}
         return sol.steps
 
+    if args.noisy_reference is not None:
+        from squatsim.optimal.nlp import load_solution
+
+        sol = load_solution(noisy / "nominal.npz")
+        traj = study.ours_trajectory(sol)
+        rows["ours noisy reference"] = {
+            "solver": "ours", **study.trajectory_metrics(traj["time"], traj["qd"], traj["u"],
+                                                         limits, mass),
+            "final": study.final_state(body, sol.q[-1], sol.qd[-1]),
+            "cpu_seconds": json.loads((noisy / "record.json").read_text())["solve_cpu_seconds"],
+            "steps": sol.steps, "status": sol.status,
+            "success": bool(sol.converged), "objective": -sol.predicted_return,
+            "settings": {"omega": args.omega, "push_gain": args.perturbation_gain,
+                         "noisy_reference": str(args.noisy_reference)},
+            "trajectory": {"time": sol.time.tolist(), "q": sol.q.tolist(),
+                           "qd": sol.qd.tolist(), "u": sol.action.tolist()}}
     found = ours("ours cold", args.initial_steps)
     ours("ours warm", found)
     success_name = f"success-{args.success_steps}"

@@ -128,3 +128,16 @@ def test_the_opensim_model_is_our_body():
     assert check["optimal_forces"] == pytest.approx(list(REFERENCE_BODY.torque_limits))
     for q, com in zip([x0[:3], [0.3, 0.5, -0.2]], check["com"]):
         assert com == pytest.approx(com_position(REFERENCE_BODY, np.array(q)), abs=1e-9)
+
+
+def test_a_noisy_reference_of_another_push_gain_is_refused_before_moco_runs(tmp_path, capsys):
+    """--noisy-reference: the folder must hold the omega, at the same push gain (the default
+    grid is at 30, the comparison at 0), or one line names the file and field."""
+    grid = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
+    out = tmp_path / "out"
+    assert main(["optimal", "moco", "--noisy-reference", str(grid), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "field 'optimal.perturbation_gain' is 30.0" in err[0]
+    assert main(["optimal", "moco", "--noisy-reference", str(tmp_path), "--out", str(out)]) == 2
+    assert "no noisy reference at omega 1" in capsys.readouterr().err
+    assert not out.exists()
