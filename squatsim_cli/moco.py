@@ -196,7 +196,8 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             "steps": sol.steps, "status": sol.status,
             "success": bool(sol.converged), "objective": -sol.predicted_return,
             "settings": {"omega": args.omega, "push_gain": args.perturbation_gain,
-                         "noisy_reference": str(args.noisy_reference)},
+                         "noisy_reference": str(args.noisy_reference),
+                         "resolution": traj["resolution"]},
             "trajectory": {"time": sol.time.tolist(), "q": sol.q.tolist(),
                            "qd": sol.qd.tolist(), "u": sol.action.tolist()}}
     found = ours("ours cold", args.initial_steps)

@@ -141,3 +141,17 @@ def test_a_noisy_reference_of_another_push_gain_is_refused_before_moco_runs(tmp_
     assert main(["optimal", "moco", "--noisy-reference", str(tmp_path), "--out", str(out)]) == 2
     assert "no noisy reference at omega 1" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_solution_read_from_a_file_is_measured_at_its_control_steps():
+    from squatsim.optimal.nlp import load_solution
+
+    sol = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+                        / "solutions" / "omega_1.00_trial_001.npz")
+    traj = moco.ours_trajectory(sol)  # the file keeps no substeps
+    assert traj["resolution"] == "control steps"
+    assert len(traj["time"]) == sol.steps + 1 and traj["u"].shape == (sol.steps, 3)
+    m = moco.trajectory_metrics(traj["time"], traj["qd"], traj["u"],
+                                REFERENCE_BODY.torque_limits, REFERENCE_BODY.mass)
+    assert m["duration"] == pytest.approx(sol.duration)
+    assert m["joints"]["knee"]["peak_speed_rad_s"] == pytest.approx(np.abs(sol.qd[:, 1]).max())

@@ -320,15 +320,21 @@ def solve_ours(body=None, *, omega: float = 1.0, push_gain: float = 0.0,
 
 def ours_trajectory(sol) -> dict:
     """Our solution at the simulator's 2 ms substeps: time, q, qd (semi-implicit Euler's
-    differences) and the torque held over each substep."""
-    from squatsim.optimal.nlp import FRAME_SKIP
+    differences) and the torque held over each substep; for a solution read from a file
+    (which keeps no substeps) at its 20 ms control steps instead (``"resolution"`` says which:
+    peaks between control steps are missed)."""
+    from squatsim.optimal.nlp import CONTROL_DT, FRAME_SKIP
     from squatsim.physics.model import TIMESTEP
 
+    if len(sol.raw) == 0:
+        return {"time": np.arange(sol.steps + 1) * CONTROL_DT, "q": np.asarray(sol.q),
+                "qd": np.asarray(sol.qd), "u": np.asarray(sol.action),
+                "resolution": "control steps"}
     n_sub = sol.steps * FRAME_SKIP
     qs = sol.raw[:3 * (n_sub + 1)].reshape(n_sub + 1, 3)
     qds = np.vstack([sol.qd[:1], np.diff(qs, axis=0) / TIMESTEP])
     return {"time": np.arange(n_sub + 1) * TIMESTEP, "q": qs, "qd": qds,
-            "u": np.repeat(sol.action, FRAME_SKIP, axis=0)}
+            "u": np.repeat(sol.action, FRAME_SKIP, axis=0), "resolution": "substeps"}
 
 
 if __name__ == "__main__":
