@@ -159,47 +159,43 @@ def moco(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             "trajectory": {k: case[k] for k in ("time", "q", "qd", "u")}}
 
     # -- ours, in this Python
+    def our_row(sol, cpu: float, settings: dict, **extra) -> dict:
+        """The metrics, end state and record of one of our solutions."""
+        traj = study.ours_trajectory(sol)
+        return {
+            "solver": "ours", **study.trajectory_metrics(traj["time"], traj["qd"], traj["u"],
+                                                         limits, mass),
+            "final": study.final_state(body, sol.q[-1], sol.qd[-1]),
+            "cpu_seconds": cpu, "steps": sol.steps, **extra,
+            "status": sol.status, "success": bool(sol.converged),
+            "objective": -sol.predicted_return,
+            "settings": {"omega": args.omega, "push_gain": args.perturbation_gain, **settings,
+                         "resolution": traj["resolution"]},
+            "trajectory": {"time": sol.time.tolist(), "q": sol.q.tolist(),
+                           "qd": sol.qd.tolist(), "u": sol.action.tolist()}}
+
     def ours(name: str, initial_steps: int, support: str = "foot",
              changes: dict | None = None) -> int:
         print(f"ours: {name} ...", flush=True)
         sol, cpu = study.solve_ours(body, omega=args.omega, push_gain=args.perturbation_gain,
                                     support=support, initial_steps=initial_steps,
                                     task_changes=changes)
-        traj = study.ours_trajectory(sol)
-        rows[name] = {
-            "solver": "ours", **study.trajectory_metrics(traj["time"], traj["qd"], traj["u"],
-                                                         limits, mass),
-            "final": study.final_state(body, sol.q[-1], sol.qd[-1]),
-            "cpu_seconds": cpu, "steps": sol.steps, "initial_steps": initial_steps,
-            "status": sol.status, "success": bool(sol.converged),
-            "objective": -sol.predicted_return,
+        rows[name] = our_row(
+            sol, cpu, {"support": support,
+                       "foot_length_factor": study.PINNED_FOOT if support == "pinned" else 1.0,
+                       "task_changes": changes or {}},
+            initial_steps=initial_steps,
             # the last step's effort, which the thesis's task leaves free
-            "last_step_effort": float((sol.action[-1] ** 2).sum() * CONTROL_DT),
-            "settings": {"omega": args.omega, "push_gain": args.perturbation_gain,
-                         "support": support,
-                         "foot_length_factor": study.PINNED_FOOT if support == "pinned" else 1.0,
-                         "task_changes": changes or {}},
-            "trajectory": {"time": sol.time.tolist(), "q": sol.q.tolist(),
-                           "qd": sol.qd.tolist(), "u": sol.action.tolist()}}
+            last_step_effort=float((sol.action[-1] ** 2).sum() * CONTROL_DT))
         return sol.steps
 
     if args.noisy_reference is not None:
         from squatsim.optimal.nlp import load_solution
 
-        sol = load_solution(noisy / "nominal.npz")
-        traj = study.ours_trajectory(sol)
-        rows["ours noisy reference"] = {
-            "solver": "ours", **study.trajectory_metrics(traj["time"], traj["qd"], traj["u"],
-                                                         limits, mass),
-            "final": study.final_state(body, sol.q[-1], sol.qd[-1]),
-            "cpu_seconds": json.loads((noisy / "record.json").read_text())["solve_cpu_seconds"],
-            "steps": sol.steps, "status": sol.status,
-            "success": bool(sol.converged), "objective": -sol.predicted_return,
-            "settings": {"omega": args.omega, "push_gain": args.perturbation_gain,
-                         "noisy_reference": str(args.noisy_reference),
-                         "resolution": traj["resolution"]},
-            "trajectory": {"time": sol.time.tolist(), "q": sol.q.tolist(),
-                           "qd": sol.qd.tolist(), "u": sol.action.tolist()}}
+        rows["ours noisy reference"] = our_row(
+            load_solution(noisy / "nominal.npz"),
+            json.loads((noisy / "record.json").read_text())["solve_cpu_seconds"],
+            {"noisy_reference": str(args.noisy_reference)})
     found = ours("ours cold", args.initial_steps)
     ours("ours warm", found)
     success_name = f"success-{args.success_steps}"

@@ -122,9 +122,10 @@ class SquatTask:
         self.heel_x = body.heel_x
         self.safe_xcom_margin = config.safe_xcom_margin_feet * body.foot_length
 
-    def safety_shortfall(self, com_x, com_vx):
+    def safety_shortfall(self, com_x, com_vx=None):
         """What the cost form's safety term charges (m, >= 0 where the NLP's slack is): the
-        lean missing to ``safe_com_x``, or the XCoM's margin to the heel missing to its target.
+        lean missing to ``safe_com_x``, or the XCoM's margin to the heel missing to its target
+        (``com_vx`` is needed only for that).
         Works on numpy arrays and on CasADi expressions (the caller takes the max with 0)."""
         if self.config.safety == "xcom_heel":
             return self.safe_xcom_margin - (com_x + self.xcom_time * com_vx - self.heel_x)
@@ -163,7 +164,7 @@ class SquatTask:
         effort_term = -w * effort
         if c.reward == "cost":
             h_hat = np.minimum(h_hat, 0.0)
-            vx = np.where(finite, com_velocity[:, 0], 0.0)
+            vx = np.where(finite, com_velocity[:, 0], 0.0) if c.safety == "xcom_heel" else None
             safety_term = -(1.0 - w) * np.maximum(self.safety_shortfall(com[:, 0], vx), 0.0) \
                 / self.com_x_scale
         else:
