@@ -193,6 +193,39 @@ class SimulationBank:
                 "synthetic": False, "rise_window": [low, high]}
         return cls(np.array(om), np.array(X), np.array(g, dtype=np.int64), meta, np.array(d))
 
+    @classmethod
+    def concat(cls, banks: list[SimulationBank], names: list[str]) -> SimulationBank:
+        """One bank of the rows of ``banks`` (called ``names`` in errors and in the meta, which
+        keeps each part's): their paths must have one length, their durations be all recorded
+        or none, timed by one rule; groups are kept apart (part ``k``'s offset past the last)."""
+        if not banks or len(banks) != len(names):
+            raise DatasetError("SimulationBank.concat: give one name per bank, at least one bank")
+        first = banks[0]
+        for bank, name in zip(banks[1:], names[1:], strict=True):
+            if bank.n_points != first.n_points:
+                raise DatasetError(f"{name}: field 'X': {bank.n_points} points, {names[0]} has "
+                                   f"{first.n_points}")
+            if (bank.duration is None) != (first.duration is None):
+                raise DatasetError(f"{name}: field 'duration': recorded in one of {names[0]} "
+                                   f"and {name} only")
+            if bank.duration is not None and bank.rise_window != first.rise_window:
+                raise DatasetError(f"{name}: meta field 'rise_window': {bank.rise_window}, "
+                                   f"{names[0]} has {first.rise_window}")
+        groups, offset = [], 0
+        for bank in banks:
+            g = np.arange(len(bank)) if bank.group is None else bank.group - bank.group.min()
+            groups.append(g + offset)
+            offset = int(groups[-1].max()) + 1
+        meta = {"source": "concatenation", "parts": [{"name": n, "n": len(b), "meta": b.meta}
+                                                     for n, b in zip(names, banks, strict=True)],
+                "synthetic": any(b.synthetic for b in banks)}
+        if first.duration is not None:
+            meta["rise_window"] = list(first.rise_window)
+        return cls(np.concatenate([b.omega for b in banks]), np.vstack([b.X for b in banks]),
+                   np.concatenate(groups), meta,
+                   None if first.duration is None else np.concatenate([b.duration
+                                                                       for b in banks]))
+
     def save(self, path: str | Path) -> Path:
         """Write ``path`` (.npz arrays) and ``path.json`` (format, version, meta), atomically."""
         path = Path(path)

@@ -69,7 +69,8 @@ def evaluate_human(files: Sequence[Path], templates: Path, out: Path, *,
                    model: Path | None = None, methods: Sequence[str] = ("tm", "dann"),
                    units: str = "m", forward_sign: int = 1, truth: Path | None = None,
                    augment: int = 100, preset_name: str = "quick", seed: int = 0,
-                   bank: Path | None = None, npe: Path | None = None, alpha: float = 0.01,
+                   bank: Path | Sequence[Path] | None = None, npe: Path | None = None,
+                   alpha: float = 0.01,
                    timing: bool = False) -> int:
     """``squatsim irl human`` as a function: omega of the subjects in ``files``, the outputs in
     ``out``, a summary printed; returns the command's exit status."""

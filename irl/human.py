@@ -110,7 +110,7 @@ def evaluate_subjects(
     augment_K: int = 100,
     config: StudyConfig | None = None,
     seed: int = 0,
-    bank_path: str | Path | None = None,
+    bank_path: str | Path | Sequence[str | Path] | None = None,
     npe_path: str | Path | None = None,
     alpha: float = 0.01,
     timing: bool = False,
@@ -133,6 +133,8 @@ def evaluate_subjects(
     res = HumanResult()
     ds, data, synthetic = _load_templates(templates_dir, log)
     bank = _bank(ds, bank_path, log)
+    if bank_path is not None:  # named in messages as the files it pools
+        bank_path = " + ".join(str(p) for p in _bank_paths(bank_path))
     if timing and (bank_path is None or bank.duration is None):
         raise FatalError(f"{bank_path or templates_dir}: field duration: --timing needs a "
                          f"--bank that records rise durations (scripts/optimal_bank.py)")
@@ -398,16 +400,29 @@ def _bank(ds, bank_path, log) -> SimulationBank:
         log(f"simulation bank: the {len(bank)} top-k episodes of the template dataset "
             "(pass --bank FILE for a SimulationBank)")
     else:
+        paths = _bank_paths(bank_path)
         try:
-            bank = load_bank(bank_path)
+            parts = [load_bank(p) for p in paths]
+            bank = parts[0] if len(parts) == 1 else SimulationBank.concat(
+                parts, [str(p) for p in paths])
         except DatasetError as exc:
             raise FatalError(str(exc)) from exc
-        log(f"simulation bank: {bank_path} ({len(bank)} simulations)")
+        log(f"simulation bank: {paths[0]} ({len(bank)} simulations)" if len(paths) == 1 else
+            f"simulation bank: {len(bank)} simulations of "
+            + " + ".join(f"{p} ({len(b)})" for p, b in zip(paths, parts, strict=True)))
     if bank.n_points != ds.n_points and not (bank.duration is not None
                                              and bank.n_points == ds.n_points + 1):
-        raise FatalError(f"{bank_path}: bank has {bank.n_points} points, templates have "
+        raise FatalError(f"{' + '.join(map(str, _bank_paths(bank_path)))}: bank has "
+                         f"{bank.n_points} points, templates have "
                          f"{ds.n_points}")
     return bank
+
+
+def _bank_paths(bank_path) -> list[Path]:
+    """``bank_path``: one bank file or several, whose simulations are pooled."""
+    if isinstance(bank_path, (str, Path)):
+        return [Path(bank_path)]
+    return [Path(p) for p in bank_path]
 
 
 def _bank_window(bank: SimulationBank, bank_path) -> tuple[float, float]:

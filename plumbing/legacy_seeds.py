@@ -11,7 +11,7 @@ import numpy as np
 
 
 def squatsim_seed(purpose: str, seed: int, *keys: int, omega: float | None = None) -> int:
-    """squatsim's derivations (``data/templates-thesis-quick``, ``data/demo-subjects``).
+    """squatsim's derivations (``data/templates-thesis-quick``, ``data/demo-subjects-v1``).
 
     unit: ``base + 1000 * (100 omega) + trial`` on the two-decimal grid, else ``base + 10**6 +
     SeedSequence([base, trial, round(1e6 omega)])``; conditioned: ``base + 500_000 + trial``;

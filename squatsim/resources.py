@@ -24,3 +24,14 @@ def model_path(name: str = MODEL_FILE) -> Path:
 def data_path(name: str) -> Path:
     """Path of a shipped data folder or file (``data/NAME``), e.g. ``templates-optimal``."""
     return _folder("squatsim.data") / name
+
+
+#: the main command's simulation banks (``data/bank-noisy``): rises of the noisy body's
+#: reference at omegas drawn from U(0, 1), and at the endpoints 0 and 1, observed like the lab
+DEFAULT_BANKS = ("bank-noisy/uniform-200-obs10.npz", "bank-noisy/endpoints-40-obs10.npz")
+
+
+def default_banks() -> list[Path]:
+    """Paths of :data:`DEFAULT_BANKS`, pooled by ``squatsim irl human`` on the shipped
+    templates."""
+    return [data_path(name) for name in DEFAULT_BANKS]

@@ -3,7 +3,7 @@ training seed and its evaluation and selection episodes' first seed, a bank's an
 subjects' episodes. Episode ``i`` of one batch is seeded ``first + i``, as the vector env seeds
 env ``i``.
 
-Records without ``"seeding"`` (``data/templates-thesis-quick``, ``data/demo-subjects`` and all
+Records without ``"seeding"`` (``data/templates-thesis-quick``, ``data/demo-subjects-v1`` and all
 made before the scheme) were made by :func:`plumbing.legacy_seeds.squatsim_seed`; a template
 run resumed in such a folder keeps those seeds, and the bank and subject functions take
 ``seeding=LEGACY_SEEDING`` to repeat them.
@@ -24,6 +24,7 @@ PURPOSES = {
     "bank": 4,  # keys (policy index, first omega of the chunk)
     "subject": 5,  # a demo subject's attempt; keys (subject index, attempt)
     "starts": 6,  # a demo subject's perturbed starts (optimal solver); keys (subject index,)
+    "noisy_template": 7,  # first episode of a noisy template omega's rollouts; omega
 }
 
 

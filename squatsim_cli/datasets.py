@@ -272,8 +272,12 @@ Simulate demo subjects at known omegas into COM CSVs, plus truth.csv.
 Each subject is sampled at 100 Hz with measurement noise and has a body of its own size. They
 are played by a template dataset's policies (--templates), or by default by the reference
 optimal-control solver for each subject's own body, in the well-posed task
-(docs/deviations.md S14-S17).
+(docs/deviations.md S14-S17). With --noisy REF (a folder squatsim optimal stochastic wrote, e.g.
+results/optimal-stochastic-grid) they are made in the noisy task: each subject's own body's
+reference in REF's task, solver and noise, and its trials noisy executions of it (the shipped
+data/demo-subjects; a few minutes).
 Examples: squatsim sim subjects --out runs/subjects
+          squatsim sim subjects --noisy results/optimal-stochastic-grid --out runs/subjects
           squatsim sim subjects --templates runs/templates-quick --out runs/subjects
 """
 
@@ -284,6 +288,9 @@ def demo_subjects(argv: Sequence[str] | None = None, prog: str | None = None) ->
     parser.add_argument("--templates", type=Path, default=None,
                         help="template dataset whose policies play the subjects (default: the "
                              "optimal-control solver)")
+    parser.add_argument("--noisy", type=Path, default=None, metavar="REF",
+                        help="the noisy task: each subject's own reference in this reference "
+                             "grid's settings (see above)")
     options.add_out(parser, Path("runs/demo-subjects"))
     parser.add_argument("--trials", type=int, default=5)
     parser.add_argument("--rate", type=float, default=100.0, help="sampling rate (Hz)")
@@ -291,10 +298,20 @@ def demo_subjects(argv: Sequence[str] | None = None, prog: str | None = None) ->
     options.add_seed(parser)
     args = parser.parse_args(argv)
     from comtraj import DatasetError
-    from squatsim.studies.subjects import simulate_optimal_subjects, simulate_subjects
+    from squatsim.studies.subjects import (
+        simulate_noisy_subjects,
+        simulate_optimal_subjects,
+        simulate_subjects,
+    )
 
+    if args.noisy is not None and args.templates is not None:
+        parser.error("--noisy: the subjects play their own reference, not --templates")
     try:
-        if args.templates is None:
+        if args.noisy is not None:
+            summary = simulate_noisy_subjects(args.out, args.noisy, trials=args.trials,
+                                              rate_hz=args.rate, noise_mm=args.noise_mm,
+                                              seed=args.seed)
+        elif args.templates is None:
             summary = simulate_optimal_subjects(args.out, trials=args.trials, rate_hz=args.rate,
                                                 noise_mm=args.noise_mm, seed=args.seed)
         else:

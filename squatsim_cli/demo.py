@@ -7,23 +7,37 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from squatsim.resources import data_path
+from squatsim.resources import DEFAULT_BANKS, data_path, default_banks
 from squatsim_cli import options
 
 CACHED_TEMPLATES = data_path("templates-optimal")
 CACHED_SUBJECTS = data_path("demo-subjects")
+CACHED_BANKS = default_banks()
+#: the draws of each of DEFAULT_BANKS, as data/bank-noisy/README.md made them
+FRESH_BANK_DRAWS = (["--n", "200", "--seed", "1"], ["--n", "40", "--at", "0,1", "--seed", "3"])
 
 DEMO = """\
 The main job on small defaults: the whole chain from templates to omega estimates.
 
-1. templates: the cached set in data/templates-optimal, the reference optimal-control solver's
-   rises in the well-posed task at omega 0, 0.1, ..., 1 from 3 start poses each (or --templates
-   DIR, or --fresh to solve them now, about 36 min on one core; --fresh --ppo trains the quick
-   PPO preset instead, about 30 min on 2 cores, which does not yet learn the well-posed task);
+1. templates: the cached set in data/templates-optimal, noisy rises of the noisy body's reference
+   (squatsim/SquatToStand-v2's motor noise, docs/deviations.md S21-S22) at omega 0, 0.1, ..., 1,
+   20 standing rises each, each its own noise draw (or --templates DIR, or --fresh to solve the
+   reference and make them, the subjects and the banks now, about 35 min on 2 cores; --fresh
+   --ppo trains the quick PPO preset instead, about 30 min on 2 cores, which does not yet learn
+   the well-posed task);
 2. IRL-TM and IRL-DANN on them (quick preset), with figures and metrics.json;
 3. omega estimates for the demo subjects (data/demo-subjects: simulated people at known omegas,
-   100 Hz, measurement noise, other body sizes; with --fresh they are simulated anew);
-4. the table of true vs estimated omega is printed (by squatsim irl human).
+   each the noisy reference for its own body, executed with its own noise, 100 Hz, measurement
+   noise; with --fresh they are simulated anew);
+4. the table of true vs estimated omega is printed (by squatsim irl human): the posteriors and
+   the misspecification test (a trial unlike every simulated rise is flagged, p < 0.01) are
+   fitted on the cached banks of data/bank-noisy, the same reference's rises at omegas drawn
+   from U(0, 1) and at the endpoints 0 and 1, observed like the lab (with --fresh they are
+   solved anew too; with --templates DIR, the templates' own rises stand in for them).
+
+The noise-free sets that were the default before are data/templates-optimal-v1 and
+data/demo-subjects-v1 (squatsim demo --templates data/templates-optimal-v1 --subjects
+data/demo-subjects-v1).
 
 Example: squatsim demo --out runs/demo
 """
@@ -36,13 +50,30 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
     from irl.human import trial_files
 
     if fresh and not ppo:
-        from squatsim.optimal.reference import write_optimal_templates
-        from squatsim.studies.subjects import simulate_optimal_subjects
+        from squatsim.optimal.nlp import OptimalConfig
+        from squatsim.optimal.noisy_reference import write_noisy_reference
+        from squatsim.optimal.noisy_templates import write_noisy_templates
+        from squatsim.optimal.reference import GRID
+        from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK
+        from squatsim.studies.subjects import simulate_noisy_subjects
+        from squatsim_cli.optimal import bank
 
+        reference = out / "reference"
+        write_noisy_reference(reference, GRID, task=dict(WELL_POSED_TASK),
+                              config=OptimalConfig(**WELL_POSED_PHYSICS))  # as optimal stochastic
         templates = templates or out / "templates"
-        write_optimal_templates(templates, seed=seed)
+        write_noisy_templates(templates, reference, seed=seed)
         subjects = subjects or out / "subjects"
-        simulate_optimal_subjects(subjects, seed=seed)
+        simulate_noisy_subjects(subjects, reference, seed=seed)
+        banks = []
+        for name, draws in zip(DEFAULT_BANKS, FRESH_BANK_DRAWS, strict=True):
+            folder = out / "banks" / Path(name).stem
+            code = bank(["--noisy", "--reference", str(reference), *draws, "--observations",
+                         "10", "--workers", str(workers), "--bank-file", Path(name).name,
+                         "--out", str(folder)])
+            if code:
+                return code
+            banks.append(folder / Path(name).name)
     elif fresh:
         from squatsim.ppo.templates import OptionError, generate_templates
         from squatsim.studies.subjects import simulate_subjects
@@ -58,6 +89,8 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
             return 1
         subjects = subjects or out / "subjects"
         simulate_subjects(templates, subjects, seed=seed)
+    if not fresh or ppo:
+        banks = CACHED_BANKS if templates is None else None
     templates = Path(templates or CACHED_TEMPLATES)
     subjects = Path(subjects or CACHED_SUBJECTS)
 
@@ -70,7 +103,7 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
     csvs = trial_files(subjects)
     truth = subjects / "truth.csv"
     return evaluate_human(csvs, templates, out / "subjects", model=irl_out / "irl_dann.pt",
-                          truth=truth if truth.exists() else None)
+                          truth=truth if truth.exists() else None, bank=banks)
 
 
 def main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:

@@ -61,7 +61,8 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     p.add_argument("files", nargs="+", type=Path, help="subject CSV files")
     p.add_argument("--templates", type=Path, default=None,
                    help="template dataset directory (default: the shipped "
-                        "data/templates-optimal, the reference solver's rises)")
+                        "data/templates-optimal, the noisy body's reference's rises, with the "
+                        "banks of data/bank-noisy unless --bank is given)")
     options.add_out(p, required=True)
     p.add_argument("--model", type=Path, default=None,
                    help="trained IRL-DANN (.pt, from squatsim irl study); default: train one")
@@ -75,9 +76,11 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                    help="CNMP trajectories per omega when training IRL-DANN here")
     options.add_preset(p, "quick", what="training budgets when training IRL-DANN here")
     options.add_seed(p)
-    p.add_argument("--bank", type=Path, default=None,
+    p.add_argument("--bank", type=Path, default=None, action="append",
                    help="SimulationBank (.npz) for the posteriors and the misspecification "
-                        "test; default: the template dataset's top-k episodes")
+                        "test (repeat it to pool several banks' simulations); default: the "
+                        "shipped banks with the shipped templates, else the template "
+                        "dataset's top-k episodes")
     p.add_argument("--npe", type=Path, default=None,
                    help="trained NPE (.pt, from a previous run's out/npe.pt); default: train one")
     p.add_argument("--alpha", type=float, default=0.01,
@@ -114,9 +117,13 @@ def human(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                    help="the noise's activation low-pass (default %(default)s s)")
     a = p.parse_args(argv)
     if a.templates is None:
-        from squatsim.resources import data_path
+        from squatsim.resources import data_path, default_banks
 
         a.templates = data_path("templates-optimal")
+        experiment_given = (a.perturbation_gain != DEFAULT_GAIN or a.motor_noise > 0
+                            or a.motor_noise_floor > 0)
+        if a.bank is None and a.subjects is None and not experiment_given:
+            a.bank = default_banks()  # the shipped templates' task: its banks (data/bank-noisy)
     if not 0 < a.alpha < 1:
         p.error(f"--alpha must be in (0, 1), got {a.alpha}")
     methods = [m.strip() for m in a.methods.split(",") if m.strip()]

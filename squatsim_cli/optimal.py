@@ -21,7 +21,14 @@ others from start poses perturbed by --start-noise rad (the spread IRL-DANN need
 solution is replayed in the simulator and the replay is stored. squatsim irl study, squatsim
 irl human and squatsim ppo analyse read the result unchanged.
 
+With --noisy REF (a folder squatsim optimal stochastic wrote, e.g.
+results/optimal-stochastic-grid), the set is made in the noisy task instead: per omega of that
+reference, --trials (default 20) noisy executions of its feedback controller that stand up, on
+its body with its motor noise and the env's noisy start, each its own noise draw; no solve, so
+about 20 s for the 11 omegas. The body, task and solver are the reference's.
+
 Example: squatsim optimal templates --omegas 0,0.5,1 --trials 2 --out runs/optimal
+         squatsim optimal templates --noisy results/optimal-stochastic-grid --out runs/noisy
 """
 
 
@@ -92,7 +99,12 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     parser = options.parser(prog, TEMPLATES)
     parser.add_argument("--omegas", type=_omegas, default=None,
                         help="comma-separated omegas (default 0.0, 0.1, ..., 1.0)")
-    parser.add_argument("--trials", type=int, default=3, help="start poses per omega")
+    parser.add_argument("--trials", type=int, default=None,
+                        help="start poses per omega (default 3; with --noisy, noisy rises per "
+                             "omega, default 20)")
+    parser.add_argument("--noisy", type=Path, default=None, metavar="REF",
+                        help="make the set in the noisy task from this reference grid's "
+                             "controllers (see above)")
     parser.add_argument("--start-noise", type=float, default=0.03,
                         help="uniform noise on the start angles of trials 2.. (rad)")
     options.add_body(parser, what="the body that rises")
@@ -115,8 +127,11 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     options.add_seed(parser)
     options.add_out(parser, required=True)
     args = parser.parse_args(argv)
-    if args.trials < 1:
+    if args.trials is not None and args.trials < 1:
         parser.error(f"--trials must be >= 1, got {args.trials}")
+    if args.noisy is not None:
+        return _noisy_templates(parser, args)
+    args.trials = args.trials or 3
     if not 0.0 <= args.start_noise <= 0.2:
         parser.error(f"--start-noise must be in [0, 0.2] rad, got {args.start_noise}")
     from squatsim.optimal.options import TaskOptionError, task_and_config
@@ -140,6 +155,31 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
         out = write_optimal_templates(args.out, args.omegas or GRID, body=body,
                                       trials=args.trials, start_noise=args.start_noise,
                                       seed=args.seed, task=task, config=config)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+def _noisy_templates(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``squatsim optimal templates --noisy REF``: the set in the noisy task."""
+    given = [flag for flag, value, default in (
+        ("--omegas", args.omegas, None), ("--task", args.task, "well-posed"),
+        ("--support-margin", args.support_margin, None), ("--min-load", args.min_load, None),
+        ("--charge-last-step", args.charge_last_step, False),
+        ("--success-steps", args.success_steps, 1), ("--height", args.height, None),
+        ("--mass", args.mass, None), ("--sex", args.sex, "male"),
+        ("--start-noise", args.start_noise, 0.03), ("--search", args.search, "parabola"))
+        if value != default]
+    if given:
+        parser.error(f"--noisy: the omegas, body, task and solver are the reference's; drop "
+                     f"{', '.join(given)}")
+    from squatsim.optimal.noisy_templates import write_noisy_templates
+
+    try:
+        out = write_noisy_templates(args.out, args.noisy, trials=args.trials or 20,
+                                    seed=args.seed)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -200,6 +240,9 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--noisy", action="store_true",
                         help="rises of the noisy body's reference, each executed once with its "
                              "own noise (squatsim.optimal.noisy_reference.solve_noisy_bank)")
+    parser.add_argument("--at", type=_unit_list("--at"), default=(), metavar="W,...",
+                        help="with --noisy: the rises at these omegas in turn instead of "
+                             "U(0, 1), e.g. 0,1 for the endpoints")
     parser.add_argument("--reference", type=Path, default=None,
                         help="with --noisy: a noisy reference grid (squatsim optimal stochastic's "
                              "OUT) whose back-offs each rise interpolates")
@@ -211,6 +254,8 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     args = parser.parse_args(argv)
     if args.reference is not None and not args.noisy:
         parser.error("--reference applies only with --noisy")
+    if args.at and not args.noisy:
+        parser.error("--at applies only with --noisy")
     if args.n < 1:
         parser.error(f"--n must be >= 1, got {args.n}")
     if args.observations < 1:
@@ -242,7 +287,9 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         if args.noisy:
             from squatsim.optimal.noisy_reference import solve_noisy_bank as solve
 
-            kwargs["reference"] = args.reference
+            kwargs["reference"], kwargs["at"] = args.reference, args.at
+            if args.reference is not None:  # the grid's task, solver and noise (and body)
+                kwargs.update(_grid_settings(parser, args, body))
         else:
             solve, kwargs["start_noise"] = solve_bank, args.start_noise
         if args.shard != (0, 1):
@@ -265,6 +312,23 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     print(f"wrote {args.out / args.bank_file}: {len(result)}{per} rises "
           f"({result.meta['counts']})")
     return 0
+
+
+def _grid_settings(parser: argparse.ArgumentParser, args: argparse.Namespace, body) -> dict:
+    """A noisy bank's settings from its ``--reference`` grid: the grid's task, solver and
+    motor noise (one back-off iterate a rise, as without a grid), and its body unless a body
+    is given (which the grid must then have been solved for)."""
+    from dataclasses import replace
+
+    from squatsim.optimal.noisy_reference import ReferenceGrid
+
+    if args.safe_com_x is not None or args.search != "parabola":
+        parser.error("--reference: the task and solver are the grid's; drop --safe-com-x and "
+                     "--search")
+    grid = ReferenceGrid.open(args.reference)
+    given = args.height is not None or args.mass is not None or args.sex != "male"
+    return {"body": body if given else grid.body, "task": grid.task, "config": grid.config,
+            "stochastic": replace(grid.stochastic, iterations=1)}
 
 
 MERGE = """\
@@ -461,9 +525,9 @@ added to every normalised torque, for each sigma of --torque-noise. PPO explores
 noise (log-std -1 is sigma 0.37), so a rise whose neighbourhood falls at a small sigma is one
 PPO cannot find. With --motor-noise the body's own noise acts instead (squatsim.physics.noise:
 SD = c |u| + floor of the limit, drawn in the simulator), one row per coefficient c.
-Example: squatsim optimal robustness --templates data/templates-optimal --omegas 0,0.5,1
+Example: squatsim optimal robustness --templates data/templates-optimal-v1 --omegas 0,0.5,1
          --out results/optimal-robustness/robustness.json
-         squatsim optimal robustness --templates data/templates-optimal --torque-noise 0
+         squatsim optimal robustness --templates data/templates-optimal-v1 --torque-noise 0
          --motor-noise 0.02,0.05,0.1 --motor-noise-floor 0.005 --out runs/motor-noise.json
 """
 

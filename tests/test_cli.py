@@ -118,7 +118,7 @@ def test_demo_calls_the_library_with_what_the_irl_commands_would_parse(tmp_path,
     import inspect
 
     import irl.evaluate
-    from squatsim_cli.demo import CACHED_SUBJECTS, CACHED_TEMPLATES, run_demo
+    from squatsim_cli.demo import CACHED_BANKS, CACHED_SUBJECTS, CACHED_TEMPLATES, run_demo
     from squatsim_cli.human import human
     from squatsim_cli.irl import study
 
@@ -150,9 +150,10 @@ def test_demo_calls_the_library_with_what_the_irl_commands_would_parse(tmp_path,
     csvs.sort()
     assert len(csvs) == 4
     assert (CACHED_SUBJECTS / "truth.csv").is_file()
+    banks = [arg for b in CACHED_BANKS for arg in ("--bank", str(b))]
     assert human([*csvs, "--templates", str(CACHED_TEMPLATES), "--out", str(out / "subjects"),
                   "--model", str(out / "irl" / "irl_dann.pt"), "--truth",
-                  str(CACHED_SUBJECTS / "truth.csv")]) == 0
+                  str(CACHED_SUBJECTS / "truth.csv"), *banks]) == 0
     assert [kind for kind, _ in demo_calls] == ["irl", "human"]
     assert demo_calls == calls
 
@@ -343,7 +344,7 @@ def test_optimal_gap_names_the_study_file_and_field(tmp_path, capsys, study, mes
 
 def test_irl_human_defaults_to_the_shipped_templates(tmp_path, monkeypatch):
     import irl.evaluate
-    from squatsim.resources import data_path
+    from squatsim.resources import data_path, default_banks
     from squatsim_cli.human import human
 
     seen = {}
@@ -351,3 +352,7 @@ def test_irl_human_defaults_to_the_shipped_templates(tmp_path, monkeypatch):
     assert human(["trial.csv", "--out", str(tmp_path)]) == 0
     assert seen["templates"] == data_path("templates-optimal")
     assert (seen["templates"] / "manifest.json").is_file()
+    assert seen["bank"] == default_banks()  # the shipped templates come with their banks
+    assert human(["trial.csv", "--templates", str(seen["templates"]), "--out",
+                  str(tmp_path)]) == 0
+    assert seen["bank"] is None  # templates of one's own: their rises stand in for a bank

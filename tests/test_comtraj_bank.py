@@ -101,3 +101,22 @@ def test_durations_are_validated():
         SimulationBank(np.array([0.2, 0.4]), X, duration=np.array([1.0]))
     with pytest.raises(DatasetError, match="field 'duration' is missing"):
         SimulationBank(np.array([0.2, 0.4]), X).with_duration_feature()
+
+
+def test_concat_pools_rows_keeps_groups_apart_and_refuses_mismatches():
+    a, b = _bank(4), _bank(6)
+    both = SimulationBank.concat([a, b], ["a", "b"])
+    assert len(both) == 10 and np.array_equal(both.X, np.vstack([a.X, b.X]))
+    assert list(both.group) == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]  # b's groups after a's
+    assert [p["name"] for p in both.meta["parts"]] == ["a", "b"]
+    ungrouped = SimulationBank.concat([_bank(3, group=False), a], ["u", "a"])
+    assert list(ungrouped.group) == [0, 1, 2, 3, 3, 4, 4]
+    short = SimulationBank(np.zeros(2), np.zeros((2, 30)))
+    with pytest.raises(DatasetError, match="short: field 'X': 30 points, a has 60"):
+        SimulationBank.concat([a, short], ["a", "short"])
+    timed = SimulationBank(a.omega, a.X, a.group, {}, np.ones(4))
+    with pytest.raises(DatasetError, match="field 'duration': recorded in one"):
+        SimulationBank.concat([a, timed], ["a", "timed"])
+    other = SimulationBank(a.omega, a.X, a.group, {"rise_window": [0.1, 0.9]}, np.ones(4))
+    with pytest.raises(DatasetError, match="other: meta field 'rise_window'"):
+        SimulationBank.concat([timed, other], ["timed", "other"])

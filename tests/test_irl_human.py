@@ -291,3 +291,24 @@ def test_a_folder_of_subjects_lists_its_trials_not_its_tables(tmp_path):
     for name in ("truth.csv", "subjects.csv", "b.csv", "a.csv", "notes.txt"):
         (tmp_path / name).write_text("x\n")
     assert [p.name for p in trial_files(tmp_path)] == ["a.csv", "b.csv"]
+
+
+def test_several_banks_are_pooled(setup, tmp_path, capsys):
+    """``--bank A --bank B``: the posteriors and the test see both banks' simulations."""
+    root, model_path, subjects, _ = setup
+    full = SimulationBank.from_dataset(load_dataset(root))
+    half = len(full) // 2
+    a = full.take(np.arange(half)).save(tmp_path / "a.npz")
+    b = full.take(np.arange(half, len(full))).save(tmp_path / "b.npz")
+    args = ["--templates", str(root), *_models(model_path), str(subjects[0])]
+    assert evaluate_human_main([*args[:-1], "--bank", str(a), "--bank", str(b), "--out",
+                                str(tmp_path / "pooled"), str(subjects[0])]) == 0
+    out = capsys.readouterr().out
+    assert (f"simulation bank: {len(full)} simulations of {a} ({half}) + {b} "
+            f"({len(full) - half})") in out
+    assert evaluate_human_main([*args[:-1], "--bank", str(full.save(tmp_path / "f.npz")),
+                                "--out", str(tmp_path / "whole"), str(subjects[0])]) == 0
+    capsys.readouterr()
+    pooled = (tmp_path / "pooled" / "omega_per_trial.csv").read_text()
+    whole = (tmp_path / "whole" / "omega_per_trial.csv").read_text()
+    assert pooled == whole  # pooling the halves is the whole bank

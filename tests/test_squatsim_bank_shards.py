@@ -73,6 +73,8 @@ def test_a_failed_shard_is_named_after_the_other_finishes(tmp_path):
     (["--backend", "slurm"], "--backend must be local or ray"),
     (["--shard", "0/2", "--workers", "2"], "give either --shard or --workers/--backend"),
     (["--reference", "x"], "--reference applies only with --noisy"),
+    (["--at", "0,1"], "--at applies only with --noisy"),
+    (["--noisy", "--at", "0,2"], "--at: values must lie in [0, 1]"),
 ])
 def test_the_bank_command_refuses_bad_runner_options_in_one_line(tmp_path, capsys, extra,
                                                                   message):
@@ -91,3 +93,37 @@ def test_a_bank_from_a_folder_that_is_no_noisy_reference_is_one_error(tmp_path, 
                  str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "manifest.json: no noisy reference here" in err[0]
+
+
+def test_a_noisy_bank_takes_the_task_solver_and_noise_of_its_reference_grid(tmp_path,
+                                                                          monkeypatch):
+    """A bank at a sensitivity setting (push gain 10) is made in that grid's settings, not in
+    the defaults the grid would then be refused for."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    import squatsim.optimal.shards as shards
+    from squatsim_cli.optimal import bank
+
+    source = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-gain10"
+    grid = tmp_path / "grid"
+    grid.mkdir()
+    shutil.copy(source / "manifest.json", grid)
+    shutil.copytree(source / "omega_0.50", grid / "omega_0.50")
+    seen = {}
+
+    def fake(solve, out, n, **kwargs):
+        seen.update(kwargs)
+        raise ValueError("stopped here")
+
+    monkeypatch.setattr(shards, "solve_sharded", fake)
+    assert bank(["--noisy", "--reference", str(grid), "--n", "2", "--out",
+                 str(tmp_path / "b")]) == 2
+    manifest = json.loads((grid / "manifest.json").read_text())
+    assert seen["config"].perturbation_gain == 10.0 == manifest["optimal"]["perturbation_gain"]
+    assert seen["stochastic"].motor_noise.record() == manifest["stochastic"]["motor_noise"]
+    assert seen["stochastic"].iterations == 1 and seen["task"] == manifest["task"]
+    with pytest.raises(SystemExit):
+        bank(["--noisy", "--reference", str(grid), "--safe-com-x", "1", "--n", "2", "--out",
+              str(tmp_path / "c")])

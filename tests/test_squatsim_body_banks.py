@@ -272,7 +272,7 @@ def test_human_without_subjects_is_the_old_command(tmp_path, monkeypatch):
                  "--bank", "b.npz"]) == 0
     assert seen == dict(files=[Path("f.csv")], templates=Path("T"), out=Path("o"), model=None,
                         methods=["tm", "dann"], units="m", forward_sign=1, truth=None,
-                        augment=100, preset_name="quick", seed=0, bank=Path("b.npz"), npe=None,
+                        augment=100, preset_name="quick", seed=0, bank=[Path("b.npz")], npe=None,
                         alpha=0.01, timing=True)
 
 

@@ -146,7 +146,7 @@ def test_a_noisy_reference_of_another_push_gain_is_refused_before_moco_runs(tmp_
 def test_a_solution_read_from_a_file_is_measured_at_its_control_steps():
     from squatsim.optimal.nlp import load_solution
 
-    sol = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+    sol = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal-v1"
                         / "solutions" / "omega_1.00_trial_001.npz")
     traj = moco.ours_trajectory(sol)  # the file keeps no substeps
     assert traj["resolution"] == "control steps"

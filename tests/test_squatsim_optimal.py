@@ -342,7 +342,7 @@ def test_with_the_last_step_charged_the_solution_is_still_the_simulators():
     from squatsim.optimal.nlp import load_solution
 
     task = TaskConfig(omega=0.5, charge_last_step=True, **WELL_POSED_TASK)
-    free = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+    free = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal-v1"
                          / "solutions" / "omega_0.50_trial_001.npz")  # the committed optimum
     # warm from the free optimum (1 step away; a cold start at omega 1 took minutes)
     charged = OptimalSolver(task=task, config=CONFIG).solve(0.5, warm_start=free)
@@ -381,7 +381,7 @@ def test_with_the_xcom_safety_measure_the_solution_is_still_the_simulators():
     from squatsim.optimal.nlp import load_solution
 
     task = TaskConfig(omega=0.5, safety="xcom_heel", **WELL_POSED_TASK)
-    seed = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+    seed = load_solution(Path(__file__).resolve().parents[1] / "data" / "templates-optimal-v1"
                          / "solutions" / "omega_0.50_trial_001.npz")
     solution = OptimalSolver(task=task, config=CONFIG).solve(0.5, warm_start=seed)
     assert solution.converged

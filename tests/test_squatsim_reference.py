@@ -34,7 +34,7 @@ def test_optimal_templates_load_and_resume(tmp_path):
     # the cold anchor at omega 0.9, as a run begun with the main command's committed set would
     # find it on disk (the solution a cold solve gives: 97 steps, return 992.4056; 11 s)
     (out / "anchors").mkdir(parents=True)
-    shutil.copy(ROOT / "data" / "templates-optimal" / "anchors" / "anchor_0.900000.npz",
+    shutil.copy(ROOT / "data" / "templates-optimal-v1" / "anchors" / "anchor_0.900000.npz",
                 out / "anchors")
     lines: list[str] = []
     write_optimal_templates(out, (0.9,), trials=2, log=lines.append)
@@ -141,7 +141,7 @@ def test_templates_resumed_with_other_settings_are_refused_before_anything_is_so
     out = tmp_path / "t"
     # the main command's set as if begun in the 1-foot task (its record before the target was
     # written out), resumed with the command that made it
-    config = json.loads((ROOT / "data" / "templates-optimal" / "manifest.json").read_text())[
+    config = json.loads((ROOT / "data" / "templates-optimal-v1" / "manifest.json").read_text())[
         "config"]
     write_manifest(out, {**config, "task": {"reward": "cost", "effort_power": 2.0,
                                             "height_weight": 0.1}})

@@ -26,7 +26,7 @@ from squatsim.physics.body import REFERENCE_BODY
 from squatsim.physics.task import recorded_task
 from squatsim_cli.optimal import stochastic as stochastic_cli
 
-TEMPLATES = Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+TEMPLATES = Path(__file__).resolve().parents[1] / "data" / "templates-optimal-v1"
 WEIGHT = REFERENCE_BODY.mass * 9.81
 
 
@@ -205,6 +205,13 @@ def test_a_bank_from_the_committed_grid_solves_each_rise_once_with_its_backoff(t
     with pytest.raises(ValueError, match=r"manifest.json: field 'stochastic.kappa'"):
         solve_noisy_bank(tmp_path / "other", 1, seed=5, task=task, reference=grid, log=None,
                          stochastic=StochasticConfig(kappa=2.0))
+    # at the endpoints in turn: the draws' omegas, and a resume under the other rule refused
+    ends = solve_noisy_bank(tmp_path / "ends", 2, seed=5, task=task, reference=grid, log=None,
+                            at=(1.0, 0.0))
+    assert [json.loads(p.read_text())["omega"]
+            for p in sorted((ends / "solutions").glob("*.json"))] == [1.0, 0.0]
+    with pytest.raises(ValueError, match=r"config.json: field 'omega'"):
+        solve_noisy_bank(tmp_path / "ends", 2, seed=5, task=task, reference=grid, log=None)
 
 
 def test_only_the_named_limits_are_backed_off(rise):

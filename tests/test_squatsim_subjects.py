@@ -72,7 +72,7 @@ def test_the_lab_records_successes_until_it_has_the_trials(templates, tmp_path):
 
 
 def test_legacy_seeding_plays_the_old_seeds(templates, tmp_path):
-    """seeding="legacy" repeats subjects whose config.json has no "seeding" (data/demo-subjects):
+    """seeding="legacy" repeats subjects whose config.json has no "seeding" (data/demo-subjects-v1):
     subject k's attempt a from seed + 1000 k + a."""
     out = tmp_path / "subjects"
     summary = subjects.simulate_subjects(templates, out, subjects.DEFAULT_SUBJECTS[:2],

@@ -16,7 +16,7 @@ from squatsim.optimal.tracking import (
 from squatsim.physics.task import recorded_task
 from squatsim_cli.optimal import robustness as robustness_cli
 
-TEMPLATES = Path(__file__).resolve().parents[1] / "data" / "templates-optimal"
+TEMPLATES = Path(__file__).resolve().parents[1] / "data" / "templates-optimal-v1"
 
 
 @pytest.fixture(scope="module")

@@ -262,7 +262,7 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
                      body: BodyModel = REFERENCE_BODY, task: dict | None = None,
                      config: OptimalConfig = OptimalConfig(),
                      stochastic: StochasticConfig = StochasticConfig(iterations=1),
-                     reference: str | Path | None = None,
+                     reference: str | Path | None = None, at: tuple[float, ...] = (),
                      shard: int = 0, shards: int = 1, log=print) -> Path:
     """``n`` noisy rises at omegas drawn uniformly from [0, 1]: for each, the reference at its
     omega, executed once on the noisy body from the env's noisy start, with its own noise draw
@@ -274,17 +274,23 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
     (:func:`interpolated_backoff`). One record per rise in ``out/solutions`` in
     :func:`~squatsim.optimal.reference.solve_bank`'s format, so
     :func:`~squatsim.optimal.reference.bank_from_solutions` observes them (finished rises
-    are skipped: a re-run resumes; ``shard`` of ``shards`` takes every ``shards``-th draw)."""
+    are skipped: a re-run resumes; ``shard`` of ``shards`` takes every ``shards``-th draw).
+    With ``at``, draw ``i`` is at omega ``at[i % len(at)]`` instead of uniform (a bank at the
+    endpoints, say, where the task loses its effort or its safety term)."""
     if n < 1 or not 0 <= shard < shards:
         raise ValueError(f"noisy bank: need n >= 1 and 0 <= shard < shards, got {n}, {shard}, "
                          f"{shards}")
+    if not all(0.0 <= w <= 1.0 for w in at):
+        raise ValueError(f"noisy bank: omegas 'at' must lie in [0, 1], got {list(at)}")
     task_kwargs = dict(task or {})
-    omegas = np.array([np.random.default_rng(np.random.SeedSequence([seed, i])).uniform()
-                       for i in range(n)])
+    omegas = (np.array([float(at[i % len(at)]) for i in range(n)]) if at else
+              np.array([np.random.default_rng(np.random.SeedSequence([seed, i])).uniform()
+                        for i in range(n)]))
     out = Path(out)
     (out / "solutions").mkdir(parents=True, exist_ok=True)
     record = json.loads(json.dumps({
-        "n": n, "seed": seed, "omega": "uniform on [0, 1]", "body": {
+        "n": n, "seed": seed,
+        "omega": f"in turn at {[float(w) for w in at]}" if at else "uniform on [0, 1]", "body": {
             "height": body.height, "mass": body.mass, "sex": body.sex},
         "task": task_kwargs, "optimal": asdict(config), "stochastic": stochastic.record(),
         "backoff_max_iter": BACKOFF_MAX_ITER,
@@ -304,7 +310,7 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
                 k: v for k, v in grid_record.items() if k != "path"}}
 
         _refuse_other_settings(config_path, comparable(_with_limits(begun)), comparable(record),
-                               ("seed", "body", "task", "optimal", "stochastic",
+                               ("seed", "omega", "body", "task", "optimal", "stochastic",
                                 "backoff_max_iter", "execution", "reference"))
         if n > begun.get("n", 0):
             write_json_atomic(config_path, {**begun, "n": n})
@@ -399,6 +405,49 @@ class ReferenceGrid:
         omegas = [float(json.loads((f / "record.json").read_text())["omega"]) for f in folders]
         return cls(path, manifest, omegas, [load_solution(f / "nominal.npz") for f in folders],
                    [_load_backoff(f / "backoff.npz") for f in folders])
+
+    @classmethod
+    def open(cls, path: str | Path) -> ReferenceGrid:
+        """The grid under ``path`` for the body, task, solver and noise its manifest records
+        (:attr:`body`, :attr:`task`, :attr:`config`, :attr:`stochastic`)."""
+        manifest_path = Path(path) / "manifest.json"
+        if not manifest_path.is_file():
+            raise ValueError(f"{manifest_path}: no noisy reference here (squatsim optimal "
+                             f"stochastic writes one)")
+        manifest = json.loads(manifest_path.read_text())
+        try:
+            body = BodyModel.from_anthropometry(manifest["body"]["height"],
+                                                manifest["body"]["mass"], manifest["body"]["sex"])
+            config = OptimalConfig(**manifest["optimal"])
+            stochastic = StochasticConfig.from_record(manifest["stochastic"])
+            task = dict(manifest["task"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{manifest_path}: field {err}: not a noisy reference's "
+                             f"manifest") from err
+        return cls.read(path, body=body, task=task, config=config, stochastic=stochastic)
+
+    @property
+    def body(self) -> BodyModel:
+        b = self.manifest["body"]
+        return BodyModel.from_anthropometry(b["height"], b["mass"], b["sex"])
+
+    @property
+    def task(self) -> dict:
+        return dict(self.manifest["task"])
+
+    @property
+    def config(self) -> OptimalConfig:
+        return OptimalConfig(**self.manifest["optimal"])
+
+    @property
+    def stochastic(self) -> StochasticConfig:
+        return StochasticConfig.from_record(self.manifest["stochastic"])
+
+    def controller(self, index: int) -> TrackingController:
+        """The feedback controller of the grid's ``index``-th omega, as it was judged."""
+        omega = self.omegas[index]
+        return tracking_controller(self.nominals[index], self.body,
+                                   TaskConfig(**{**self.task, "omega": omega}), self.config)
 
     def record(self) -> dict:
         """What a bank records of the grid it was made from."""

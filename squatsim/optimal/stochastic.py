@@ -86,6 +86,14 @@ class StochasticConfig:
                 "kappa": self.kappa, "iterations": self.iterations, "episodes": self.episodes,
                 "seed": self.seed, "widen": self.widen, "limits": list(self.limits)}
 
+    @classmethod
+    def from_record(cls, record: dict) -> StochasticConfig:
+        """The settings a :meth:`record` describes (one made before ``limits``: all four)."""
+        fields = {k: v for k, v in record.items() if k in cls.__dataclass_fields__}
+        fields["motor_noise"] = MotorNoise(**record["motor_noise"])
+        fields["limits"] = tuple(record.get("limits", LIMITS))
+        return cls(**fields)
+
 
 @dataclass(frozen=True)
 class StochasticSolution:

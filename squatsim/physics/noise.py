@@ -60,6 +60,11 @@ class MotorNoise:
                    float(kwargs.get("motor_noise_floor", 0.0)),
                    float(kwargs.get("motor_noise_lowpass", 0.0)))
 
+    def env_kwargs(self) -> dict:
+        """The env's keyword arguments for this noise (:meth:`from_env_kwargs`'s inverse)."""
+        return {"motor_noise_signal": self.signal, "motor_noise_floor": self.floor,
+                "motor_noise_lowpass": self.lowpass}
+
     def record(self) -> dict:
         """The coefficients, for a run's record."""
         return {"signal": self.signal, "floor": self.floor, "lowpass": self.lowpass}

@@ -127,6 +127,61 @@ def simulate_optimal_subjects(
                                           f"{starts_rule} for subject k)"})
 
 
+def simulate_noisy_subjects(
+    out: str | Path,
+    reference: str | Path,
+    subjects: tuple[DemoSubject, ...] = DEFAULT_SUBJECTS,
+    trials: int = 5,
+    rate_hz: float = 100.0,
+    noise_mm: float = 2.0,
+    seed: int = 0,
+    max_attempts: int = 20,
+    log=print,
+) -> list[dict]:
+    """As :func:`simulate_subjects`, but each subject is the noisy body's reference for its own
+    body and omega (:func:`~squatsim.optimal.stochastic.solve_stochastic`, in the task, solver
+    and noise of the reference grid ``reference``, which the templates were made from), and its
+    attempts are noisy executions of it: the body's motor noise, the env's noisy start, attempt
+    ``a`` of subject ``k`` seeded ``derived_seed("subject", seed, k, 0) + a``."""
+    from dataclasses import replace
+
+    from squatsim.optimal.nlp import CONTROL_DT
+    from squatsim.optimal.noisy_reference import ReferenceGrid
+    from squatsim.optimal.stochastic import solve_stochastic
+    from squatsim.optimal.tracking import closed_loop_rollouts
+    from squatsim.physics.task import TERMINATION_REASONS, TaskConfig
+
+    grid = ReferenceGrid.open(reference)
+    task, config, stochastic = TaskConfig(**grid.task), grid.config, grid.stochastic
+
+    def attempts(k: int, s: DemoSubject, body: BodyModel) -> Iterator[Attempt]:
+        sol = solve_stochastic(s.omega, body=body, task=task, config=config,
+                               stochastic=stochastic)
+        if log:
+            log(f"{s.name}: the reference for its body at omega {s.omega:g}: "
+                f"{sol.nominal.steps} steps, {sol.solve_seconds:.0f} s CPU")
+        runs = closed_loop_rollouts(sol.controller, s.omega, stochastic.start_noise,
+                                    max_attempts, derived_seed("subject", seed, k, 0),
+                                    body=body, task=replace(task, omega=s.omega),
+                                    config=config, motor_noise=stochastic.motor_noise)
+        for i in range(max_attempts):
+            steps = int(runs.end_step[i])
+            yield Attempt(bool(runs.success[i]), TERMINATION_REASONS[int(runs.code[i])],
+                          np.arange(steps + 1) * CONTROL_DT, runs.com[i, :steps + 1])
+
+    return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, SEEDING, attempts,
+                            source="simulated {name} (noisy reference)", log=log, player={
+                                "solver": "noisy reference", "task": grid.task,
+                                "optimal": asdict(config), "stochastic": stochastic.record(),
+                                "reference": {k: v for k, v in grid.record().items()
+                                              if k != "path"},
+                                "reference_path": str(reference),
+                                "attempts": "noisy executions of the subject's own reference: "
+                                            "the body's motor noise and the env's start noise, "
+                                            "attempt a seeded derived_seed('subject', seed, k, "
+                                            "0) + a"})
+
+
 @dataclass(frozen=True)
 class Attempt:
     """One attempt of a subject to stand up: its outcome and COM path (time (T,), com (T, 2))."""
