@@ -356,3 +356,44 @@ def test_irl_human_defaults_to_the_shipped_templates(tmp_path, monkeypatch):
     assert human(["trial.csv", "--templates", str(seen["templates"]), "--out",
                   str(tmp_path)]) == 0
     assert seen["bank"] is None  # templates of one's own: their rises stand in for a bank
+
+
+def test_a_fresh_demo_makes_the_reference_templates_subjects_and_banks_it_then_uses(
+        tmp_path, monkeypatch):
+    """``squatsim demo --fresh``: the grid reference, then templates, subjects and the two banks
+    from it (as data/bank-noisy was made), and the estimates on those, not on the shipped data."""
+    import irl.evaluate
+    import squatsim.optimal.noisy_reference as noisy_reference
+    import squatsim.optimal.noisy_templates as noisy_templates
+    import squatsim.studies.subjects as subjects
+    import squatsim_cli.optimal as optimal_cli
+    from squatsim_cli.demo import run_demo
+
+    made = []
+    monkeypatch.setattr(noisy_reference, "write_noisy_reference",
+                        lambda out, omegas, **kw: made.append(("reference", out, len(omegas))))
+    monkeypatch.setattr(noisy_templates, "write_noisy_templates",
+                        lambda out, ref, seed: made.append(("templates", out, ref)))
+    monkeypatch.setattr(subjects, "simulate_noisy_subjects",
+                        lambda out, ref, seed: made.append(("subjects", out, ref)))
+    monkeypatch.setattr(optimal_cli, "bank", lambda argv: made.append(("bank", argv)) or 0)
+    seen = {}
+    monkeypatch.setattr(irl.evaluate, "evaluate_irl", lambda templates, *a, **kw: 0)
+    monkeypatch.setattr(irl.evaluate, "evaluate_human",
+                        lambda csvs, templates, out, **kw: seen.update(kw, templates=templates)
+                        or 0)
+    out = tmp_path / "demo"
+    (out / "subjects").mkdir(parents=True)  # the subjects the fake wrote
+    (out / "subjects" / "subject01.csv").write_text("subject,trial,time,com_x,com_y\n")
+    assert run_demo(out, fresh=True, workers=2) == 0
+    ref = out / "reference"
+    assert made[:3] == [("reference", ref, 11), ("templates", out / "templates", ref),
+                        ("subjects", out / "subjects", ref)]
+    argvs = [argv for kind, argv, *_ in made[3:]]
+    assert [a[a.index("--out") + 1] for a in argvs] == [
+        str(out / "banks" / "uniform-200-obs10"), str(out / "banks" / "endpoints-40-obs10")]
+    assert "--at" in argvs[1] and argvs[1][argvs[1].index("--at") + 1] == "0,1"
+    assert all(a[a.index("--reference") + 1] == str(ref) for a in argvs)
+    assert seen["templates"] == out / "templates"
+    assert seen["bank"] == [out / "banks" / "uniform-200-obs10" / "uniform-200-obs10.npz",
+                            out / "banks" / "endpoints-40-obs10" / "endpoints-40-obs10.npz"]
