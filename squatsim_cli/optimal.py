@@ -646,6 +646,9 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="re-solves after the first (default %(default)s)")
     s.add_argument("--episodes", type=int, default=64,
                    help="Monte-Carlo rollouts per iterate (default %(default)s)")
+    s.add_argument("--resolve", choices=("search", "fixed"), default="search",
+                   help="a backed-off re-solve searches the step count again (default) or keeps "
+                        "the last iterate's (faster; StochasticConfig.resolve)")
     s.add_argument("--limits", default="support,torque,joints,finish",
                    help="comma list of the limits backed off, of support, torque, joints, "
                         "finish (default all)")
@@ -671,7 +674,7 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
         noise = MotorNoise(args.motor_noise, args.motor_noise_floor, args.motor_noise_lowpass)
         config = StochasticConfig(motor_noise=noise, kappa=args.kappa,
                                   iterations=args.iterations, episodes=args.episodes,
-                                  seed=args.seed, limits=tuple(
+                                  seed=args.seed, resolve=args.resolve, limits=tuple(
                                       v.strip() for v in args.limits.split(",") if v.strip()))
         body = options.body(args)
     except ValueError as err:

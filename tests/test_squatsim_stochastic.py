@@ -233,3 +233,38 @@ def test_only_the_named_limits_are_backed_off(rise):
         StochasticConfig(limits=("support", "heel"))
     with pytest.raises(ValueError, match="stochastic: limits"):
         StochasticConfig(limits=())
+
+
+def test_a_fixed_resolve_keeps_the_step_count_and_skips_the_search(rise):
+    """``resolve="fixed"``: each backed-off re-solve is one solve at the last iterate's step
+    count (``solve_at``), never the search; the default searches (``solve``)."""
+    from squatsim.optimal.stochastic import solve_stochastic
+
+    solution, task = rise
+
+    class Solver:  # returns the committed optimum for every solve, and records each call
+        def __init__(self):
+            self.calls = []
+
+        def solve(self, omega, start=None, warm_start=None, backoff=None):
+            self.calls.append(("search", backoff is not None))
+            return solution
+
+        def solve_at(self, steps, omega, warm_start, start=None, backoff=None):
+            self.calls.append(("fixed", steps, backoff.steps))
+            return solution
+
+    for resolve, kind in (("fixed", "fixed"), ("search", "search")):
+        solver = Solver()
+        s = StochasticConfig(iterations=2, episodes=4, resolve=resolve)
+        solve_stochastic(1.0, task=task, stochastic=s, solver=solver)
+        assert solver.calls[0] == ("search", False)  # the deterministic optimum: a search
+        resolves = solver.calls[1:]
+        assert resolves and all(c[0] == kind for c in resolves)
+        if kind == "fixed":
+            assert all(c[1] == c[2] == solution.steps for c in resolves)
+    assert "resolve" not in StochasticConfig().record()  # records made before it: unchanged
+    assert StochasticConfig.from_record(StochasticConfig(resolve="fixed").record()).resolve == (
+        "fixed")
+    with pytest.raises(ValueError, match="resolve must be 'search' or 'fixed'"):
+        StochasticConfig(resolve="none")

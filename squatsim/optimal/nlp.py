@@ -282,6 +282,17 @@ class OptimalSolver:
             self._steps_at.setdefault(x0.tobytes(), {})[float(omega)] = best.steps
         return best
 
+    def solve_at(self, steps: int, omega: float, warm_start: OptimalSolution,
+                 start: np.ndarray | None = None,
+                 backoff: BackOff | None = None) -> OptimalSolution:
+        """The optimum at ``omega`` with ``steps`` control steps (no search over the count),
+        from ``warm_start``, with ``backoff`` if given."""
+        x0 = start_state(self.body) if start is None else np.asarray(start, dtype=float)
+        sol = self._solve_steps(int(steps), float(omega), x0, warm_start, backoff)
+        if sol.converged:
+            self.last = sol
+        return sol
+
     def solve_grid(self, omegas, start: np.ndarray | None = None) -> list[OptimalSolution]:
         """The optimum at each of ``omegas`` (in their order) from one start: the middle omega
         first, then outwards both ways, each solve warm from its neighbour."""

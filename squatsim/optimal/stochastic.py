@@ -61,6 +61,10 @@ class StochasticConfig:
     widen: int = 2  # control steps each back-off is widened by to each side (a step-count
     # change moves the brake by a step or two)
     limits: tuple[str, ...] = LIMITS  # the limits backed off; the others keep the optimum's
+    #: how a backed-off re-solve finds its step count: "search" (the solver's search, from the
+    #: last iterate's) or "fixed" (the last iterate's count; the back-off is widened by
+    #: ``widen`` steps for a shift of the brake)
+    resolve: str = "search"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.kappa) and 0 <= self.kappa <= 10):
@@ -78,13 +82,17 @@ class StochasticConfig:
             raise ValueError(f"stochastic: limits must be some of {', '.join(LIMITS)}, got "
                              f"{self.limits!r}")
         object.__setattr__(self, "limits", tuple(name for name in LIMITS if name in self.limits))
+        if self.resolve not in ("search", "fixed"):
+            raise ValueError(f"stochastic: resolve must be 'search' or 'fixed', got "
+                             f"{self.resolve!r}")
         if not self.start_noise >= 0:
             raise ValueError(f"stochastic: start_noise must be >= 0, got {self.start_noise}")
 
     def record(self) -> dict:
         return {"motor_noise": self.motor_noise.record(), "start_noise": self.start_noise,
                 "kappa": self.kappa, "iterations": self.iterations, "episodes": self.episodes,
-                "seed": self.seed, "widen": self.widen, "limits": list(self.limits)}
+                "seed": self.seed, "widen": self.widen, "limits": list(self.limits),
+                **({} if self.resolve == "search" else {"resolve": self.resolve})}
 
     @classmethod
     def from_record(cls, record: dict) -> StochasticConfig:
@@ -196,7 +204,10 @@ def solve_stochastic(omega: float, *, body: BodyModel = REFERENCE_BODY,
         wanted = spread_backoff(runs, controller, s.kappa, s.widen, body, s.limits)
         for share in (1.0, 0.5, 0.25):  # towards the spread's back-off, as far as it solves
             trial = _between(backoff.at(wanted.steps), wanted, share)
-            candidate = solver.solve(omega, start, warm_start=nominal, backoff=trial)
+            candidate = (solver.solve(omega, start, warm_start=nominal, backoff=trial)
+                         if s.resolve == "search" else
+                         solver.solve_at(nominal.steps, omega, nominal, start, trial.at(
+                             nominal.steps)))
             if candidate.converged:
                 nominal, backoff = candidate, trial
                 break
