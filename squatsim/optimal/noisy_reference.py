@@ -68,9 +68,8 @@ def execution_metrics(runs: Rollouts) -> dict:
     sum over joints of the time integral of |torque|); and the success rate."""
     values: dict[str, list[float]] = {k: [] for k in METRICS[:-1]}
     for i in np.flatnonzero(runs.success):
-        steps = int(runs.end_step[i])
-        com = runs.com[i, :steps + 1]
-        t = np.arange(steps + 1) * CONTROL_DT
+        t, com = runs.path(i)
+        steps = len(t) - 1
         load = runs.support_slack[i, :steps, 2]
         values["duration"].append(rise_duration(t, com[:, 0], com[:, 1]))
         values["area"].append(float(area(resample_x_of_y((com[:, 0], com[:, 1])))))
@@ -337,13 +336,12 @@ def solve_noisy_bank(out: str | Path, n: int, *, seed: int = 0,
                                     10_000_000 + seed * 100_000 + i, body=body,
                                     task=replace(base_task, omega=omega), config=config,
                                     motor_noise=stochastic.motor_noise)
-        steps = int(runs.end_step[0])
+        times, com = runs.path(0)
         rec = {"index": i, "omega": omega, "steps": sol.nominal.steps,
                "predicted_return": sol.nominal.predicted_return,
                "episode_return": float(runs.returns[0]), "success": bool(runs.success[0]),
                "termination_reason": TERMINATION_REASONS[int(runs.code[0])],
-               "time": (np.arange(steps + 1) * CONTROL_DT).tolist(),
-               "com": runs.com[0, :steps + 1].tolist(), "iterates": sol.history,
+               "time": times.tolist(), "com": com.tolist(), "iterates": sol.history,
                "solve_seconds": round(time.process_time() - t0, 2)}
         with atomic_file(path, "w") as fh:
             json.dump(rec, fh)

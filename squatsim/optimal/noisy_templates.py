@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import Episode, unit_exists, write_manifest, write_unit
-from squatsim.optimal.nlp import CONTROL_DT
 from squatsim.optimal.noisy_reference import ReferenceGrid
 from squatsim.optimal.reference import _refuse_other_settings
 from squatsim.optimal.tracking import Rollouts, closed_loop_rollouts
@@ -32,10 +31,9 @@ ATTEMPTS_PER_TRIAL = 3
 
 def rollout_episode(runs: Rollouts, i: int, seed: int) -> Episode:
     """Rollout ``i`` of ``runs`` as a comtraj episode (COM after each control step)."""
-    steps = int(runs.end_step[i])
-    torque = runs.torque[i, :steps]
-    return Episode(time=np.arange(steps + 1) * CONTROL_DT, com_x=runs.com[i, :steps + 1, 0],
-                   com_y=runs.com[i, :steps + 1, 1],
+    time, com = runs.path(i)
+    torque = runs.torque[i, :len(time) - 1]
+    return Episode(time=time, com_x=com[:, 0], com_y=com[:, 1],
                    torque=np.vstack([torque, torque[-1:]]),  # one row per COM sample
                    episode_return=float(runs.returns[i]), success=bool(runs.success[i]),
                    seed=seed, termination_reason=TERMINATION_REASONS[int(runs.code[i])])

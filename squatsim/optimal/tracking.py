@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from squatsim.optimal.nlp import OptimalConfig, OptimalSolution
+from squatsim.optimal.nlp import CONTROL_DT, OptimalConfig, OptimalSolution
 from squatsim.physics.batch import SquatBatch, StartConfig
 from squatsim.physics.body import REFERENCE_BODY, BodyModel
 from squatsim.physics.noise import MotorNoise
@@ -201,6 +201,11 @@ class Rollouts:
     @property
     def success(self) -> np.ndarray:
         return self.code == SUCCESS
+
+    def path(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Episode ``i``'s times (s) and COM (T + 1, 2) at the start and after each step taken."""
+        steps = int(self.end_step[i])
+        return np.arange(steps + 1) * CONTROL_DT, self.com[i, :steps + 1]
 
 
 def closed_loop_rollouts(controller, omega: float, start_noise: float, episodes: int,

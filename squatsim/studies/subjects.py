@@ -145,7 +145,6 @@ def simulate_noisy_subjects(
     ``a`` of subject ``k`` seeded ``derived_seed("subject", seed, k, 0) + a``."""
     from dataclasses import replace
 
-    from squatsim.optimal.nlp import CONTROL_DT
     from squatsim.optimal.noisy_reference import ReferenceGrid
     from squatsim.optimal.stochastic import solve_stochastic
     from squatsim.optimal.tracking import closed_loop_rollouts
@@ -165,9 +164,8 @@ def simulate_noisy_subjects(
                                     body=body, task=replace(task, omega=s.omega),
                                     config=config, motor_noise=stochastic.motor_noise)
         for i in range(max_attempts):
-            steps = int(runs.end_step[i])
             yield Attempt(bool(runs.success[i]), TERMINATION_REASONS[int(runs.code[i])],
-                          np.arange(steps + 1) * CONTROL_DT, runs.com[i, :steps + 1])
+                          *runs.path(i))
 
     return _record_subjects(out, subjects, trials, rate_hz, noise_mm, seed, SEEDING, attempts,
                             source="simulated {name} (noisy reference)", log=log, player={
