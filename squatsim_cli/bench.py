@@ -23,7 +23,8 @@ The simulator side by side: raw mj_step, the single env, and the batched vector 
 cost of rendering, as frames/s at 480x480.
 
 Raw physics = ``mj_step`` on the same single-body model with the same frame skip, no Python per
-substep and no perturbation; the target is vector env >= 50 % of it per env step.
+substep, no perturbation and no foot support; the target is vector env >= 80 % of it per env
+step. The rows are timed in interleaved rounds and each keeps its best (the machine drifts).
 
 Rendering: the env's plain ``render()`` (MuJoCo's scene from the model's camera, no decoration)
 is the baseline; against it the rollout renderer of ``squatsim.envs.render`` without and with the
@@ -31,6 +32,10 @@ overlay, two panels side by side (per picture), and the same plus H.264 encoding
 replay a rise from the squat to standing with a push, so the COM trail grows as in an episode.
 Example: squatsim bench env --steps 20000 --n-envs 64 256
 """
+
+
+#: the vector env's speed target, a share of raw mj_step per env step
+VECTOR_TARGET = 0.8
 
 
 def _rate(fn, n_steps: int, repeats: int = 3) -> float:
@@ -48,6 +53,10 @@ def env(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--steps", type=int, default=20000, help="env steps per measurement")
     parser.add_argument("--frame-skip", type=int, default=10)
     parser.add_argument("--n-envs", type=int, nargs="+", default=[64, 256])
+    parser.add_argument("--env-id", default=None,
+                        help="the env version stepped (default: squatsim.ENV_ID)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="interleaved rounds; each row's best is kept")
     parser.add_argument("--render-frames", type=int, default=100,
                         help="frames per rendering measurement (0: skip rendering)")
     parser.add_argument("--render-only", action="store_true", help="skip the physics rows")
@@ -57,6 +66,12 @@ def env(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     args = parser.parse_args(argv)
     if args.render_frames < 0:
         parser.error("--render-frames: must be >= 0")
+    if args.repeats < 1 or args.steps < 10 or min(args.n_envs) < 1:
+        parser.error("--repeats and --n-envs must be >= 1, --steps >= 10")
+    from squatsim.envs.versions import ENV_VERSIONS, LATEST
+    args.env_id = args.env_id or LATEST
+    if args.env_id not in ENV_VERSIONS:
+        parser.error(f"--env-id: unknown version {args.env_id!r}; known: {', '.join(ENV_VERSIONS)}")
     if not args.render_only:
         _bench_physics(args)
     if args.render_frames:
@@ -65,16 +80,19 @@ def env(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 
 
 def _bench_physics(args: argparse.Namespace) -> None:
-    """Env steps/s of raw MuJoCo, the single env and the vector env."""
+    """Env steps/s of raw MuJoCo, the single env and the vector env, measured in interleaved
+    rounds (each row once a round, the best of ``--repeats`` kept: the machine's speed drifts)."""
     import mujoco
     import numpy as np
 
     from squatsim.envs.squat_to_stand import SquatToStandEnv
     from squatsim.envs.vec_env import make_vec_env
+    from squatsim.envs.versions import version_kwargs
     from squatsim.physics.body import REFERENCE_BODY
     from squatsim.physics.model import build_model, squat_pose
 
     fs, n = args.frame_skip, args.steps
+    kwargs = {**version_kwargs(args.env_id), "frame_skip": fs}
     rng = np.random.default_rng(0)
 
     model = build_model(REFERENCE_BODY)
@@ -91,21 +109,14 @@ def _bench_physics(args: argparse.Namespace) -> None:
                 data.qpos[:] = q0
                 data.qvel[:] = 0
 
-    raw_rate = _rate(raw, n)
-    env = SquatToStandEnv(frame_skip=fs)
-    actions = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
-
-    def single():
-        env.reset(seed=0)
-        for a in actions:
-            if env.step(a)[2]:
-                env.reset()
-
-    rows = [(f"raw mj_step (1 body, frame skip {fs})", raw_rate),
-            ("single env (gymnasium step)", _rate(single, n))]
+    env = SquatToStandEnv(**kwargs)
+    single_actions = rng.uniform(-1, 1, (max(1, n // 10), 3)).astype(np.float32)
+    rows = [(f"raw mj_step (1 body, frame skip {fs})", raw, n),
+            ("single env (gymnasium step)", lambda: _single(env, single_actions),
+             len(single_actions))]
     for n_envs in args.n_envs:
         for full_info in (True, False):
-            vec = make_vec_env(n_envs, seed=0, full_info=full_info, frame_skip=fs)
+            vec = make_vec_env(n_envs, seed=0, full_info=full_info, **kwargs)
             vec.reset()
             iters = max(1, n // n_envs)
             acts = rng.uniform(-1, 1, (iters, n_envs, 3))
@@ -115,14 +126,28 @@ def _bench_physics(args: argparse.Namespace) -> None:
                     vec.step(a)
 
             label = f"vector env, {n_envs} envs" + ("" if full_info else " (lean infos)")
-            rows.append((label, _rate(vector, iters * n_envs)))
-
+            rows.append((label, vector, iters * n_envs))
+    best = {label: 0.0 for label, _, _ in rows}
+    for _ in range(args.repeats):
+        for label, fn, steps in rows:
+            best[label] = max(best[label], _rate(fn, steps, repeats=1))
+    raw_rate = best[rows[0][0]]
+    print(f"{args.env_id}, best of {args.repeats} interleaved rounds")
     print(f"{'what':48s} {'env steps/s':>12s} {'vs raw':>8s}")
-    for label, rate in rows:
+    for label, rate in best.items():
         print(f"{label:48s} {rate:12,.0f} {rate / raw_rate:8.2f}")
-    best_vec = max(rate for label, rate in rows if label.startswith("vector"))
-    verdict = "meets" if best_vec >= 0.5 * raw_rate else "misses"
-    print(f"target: vector env >= 0.50 x raw per env step -> {best_vec / raw_rate:.2f} ({verdict})")
+    best_vec = max(rate for label, rate in best.items() if label.startswith("vector"))
+    verdict = "meets" if best_vec >= VECTOR_TARGET * raw_rate else "misses"
+    print(f"target: vector env >= {VECTOR_TARGET:.2f} x raw per env step -> "
+          f"{best_vec / raw_rate:.2f} ({verdict})")
+
+
+def _single(env, actions) -> None:
+    """The single env stepped through ``actions``, reset where an episode ends."""
+    env.reset(seed=0)
+    for a in actions:
+        if env.step(a)[2]:
+            env.reset()
 
 
 def _bench_render(n_frames: int, size: int = 480, baseline_xml: str | None = None) -> None:

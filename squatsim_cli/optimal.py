@@ -646,9 +646,10 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="re-solves after the first (default %(default)s)")
     s.add_argument("--episodes", type=int, default=64,
                    help="Monte-Carlo rollouts per iterate (default %(default)s)")
-    s.add_argument("--resolve", choices=("search", "fixed"), default="search",
-                   help="a backed-off re-solve searches the step count again (default) or keeps "
-                        "the last iterate's (faster; StochasticConfig.resolve)")
+    s.add_argument("--resolve", choices=("search", "fail-fast", "fixed"), default="search",
+                   help="a backed-off re-solve searches the step count again (default), the same "
+                        "but gives up when its first count fails (fail-fast), or keeps the last "
+                        "iterate's (fixed) (StochasticConfig.resolve)")
     s.add_argument("--limits", default="support,torque,joints,finish",
                    help="comma list of the limits backed off, of support, torque, joints, "
                         "finish (default all)")

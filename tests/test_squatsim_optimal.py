@@ -121,6 +121,32 @@ def test_the_step_count_search_reseeds_a_step_count_from_a_better_solution(monke
     assert sol.steps == 97 and sol.predicted_return == pytest.approx(989.89)
 
 
+def test_a_fail_fast_solve_stops_when_its_first_step_count_fails(monkeypatch):
+    """``fail_fast=True``: a first step count that does not converge ends the solve there (its
+    caller has a fallback); without it the search goes on to the counts that converge."""
+    from squatsim.optimal.nlp import OptimalSolution
+
+    def fake(k, converged):
+        return OptimalSolution(omega=0.5, q=np.zeros((k + 1, 3)), qd=np.zeros((k + 1, 3)),
+                               action=np.zeros((k, 3)), predicted_return=989.0 - abs(k - 95),
+                               converged=converged, status="fake", iterations=0,
+                               solve_seconds=0.0, raw=np.zeros(1))
+
+    seed = fake(99, True)
+    tried = []
+
+    def solve_steps(self, k, omega, x0, seed, backoff=None):
+        tried.append(k)
+        return fake(k, converged=k != 99)  # the seed's own count fails
+
+    monkeypatch.setattr(OptimalSolver, "_solve_steps", solve_steps)
+    quick = OptimalSolver(task=TASK, config=CONFIG).solve(0.5, warm_start=seed, fail_fast=True)
+    assert tried == [99] and not quick.converged
+    tried.clear()
+    full = OptimalSolver(task=TASK, config=CONFIG).solve(0.5, warm_start=seed)
+    assert full.converged and len(tried) > 1
+
+
 def test_the_anchored_solver_keeps_the_better_start_and_solves_each_anchor_once(monkeypatch):
     from squatsim.optimal.nlp import AnchoredSolver, OptimalSolution
 

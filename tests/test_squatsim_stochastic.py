@@ -237,7 +237,8 @@ def test_only_the_named_limits_are_backed_off(rise):
 
 def test_a_fixed_resolve_keeps_the_step_count_and_skips_the_search(rise):
     """``resolve="fixed"``: each backed-off re-solve is one solve at the last iterate's step
-    count (``solve_at``), never the search; the default searches (``solve``)."""
+    count (``solve_at``), never the search; the default searches (``solve``), and
+    ``"fail-fast"`` searches with ``fail_fast`` on every backed-off solve."""
     from squatsim.optimal.stochastic import solve_stochastic
 
     solution, task = rise
@@ -246,15 +247,15 @@ def test_a_fixed_resolve_keeps_the_step_count_and_skips_the_search(rise):
         def __init__(self):
             self.calls = []
 
-        def solve(self, omega, start=None, warm_start=None, backoff=None):
-            self.calls.append(("search", backoff is not None))
+        def solve(self, omega, start=None, warm_start=None, backoff=None, fail_fast=False):
+            self.calls.append(("fail-fast" if fail_fast else "search", backoff is not None))
             return solution
 
         def solve_at(self, steps, omega, warm_start, start=None, backoff=None):
             self.calls.append(("fixed", steps, backoff.steps))
             return solution
 
-    for resolve, kind in (("fixed", "fixed"), ("search", "search")):
+    for resolve, kind in (("fixed", "fixed"), ("search", "search"), ("fail-fast", "fail-fast")):
         solver = Solver()
         s = StochasticConfig(iterations=2, episodes=4, resolve=resolve)
         solve_stochastic(1.0, task=task, stochastic=s, solver=solver)
@@ -266,5 +267,5 @@ def test_a_fixed_resolve_keeps_the_step_count_and_skips_the_search(rise):
     assert "resolve" not in StochasticConfig().record()  # records made before it: unchanged
     assert StochasticConfig.from_record(StochasticConfig(resolve="fixed").record()).resolve == (
         "fixed")
-    with pytest.raises(ValueError, match="resolve must be 'search' or 'fixed'"):
+    with pytest.raises(ValueError, match="resolve must be one of search, fail-fast, fixed"):
         StochasticConfig(resolve="none")

@@ -222,9 +222,12 @@ class OptimalSolver:
 
     def solve(self, omega: float, start: np.ndarray | None = None,
               warm_start: OptimalSolution | None = None,
-              backoff: BackOff | None = None) -> OptimalSolution:
+              backoff: BackOff | None = None, fail_fast: bool = False) -> OptimalSolution:
         """The optimum at ``omega`` from ``start`` (q, qd; default :func:`start_state`), with
-        its limits tightened by ``backoff`` (stretched to each step count tried) if given."""
+        its limits tightened by ``backoff`` (stretched to each step count tried) if given;
+        ``fail_fast``: no search when the first step count tried fails to converge (for a
+        caller with a fallback: the counts around a failed one mostly fail too, each at the
+        iteration limit)."""
         if not (isinstance(omega, (int, float)) and 0.0 <= float(omega) <= 1.0):
             raise ValueError(f"omega must be a number in [0, 1], got {omega!r}")
         x0 = start_state(self.body) if start is None else np.asarray(start, dtype=float)
@@ -255,6 +258,8 @@ class OptimalSolver:
             return sol
 
         best = attempt(steps, guess)
+        if fail_fast and not best.converged:
+            return best
         if parabola:
             best = self._bracket(best, COLD_STRIDE if guess is None else 1, attempt, max_steps)
             strides = (1,)

@@ -46,6 +46,8 @@ MAX_SUPPORT_BACKOFF = 0.4
 MAX_FINISH_BACKOFF = (0.01, 0.07)
 #: the limits a reference can back off (:class:`~squatsim.optimal.nlp.BackOff`'s fields)
 LIMITS = ("support", "torque", "joints", "finish")
+#: how a backed-off re-solve finds its step count (:attr:`StochasticConfig.resolve`)
+RESOLVE_MODES = ("search", "fail-fast", "fixed")
 
 
 @dataclass(frozen=True)
@@ -62,8 +64,10 @@ class StochasticConfig:
     # change moves the brake by a step or two)
     limits: tuple[str, ...] = LIMITS  # the limits backed off; the others keep the optimum's
     #: how a backed-off re-solve finds its step count: "search" (the solver's search, from the
-    #: last iterate's) or "fixed" (the last iterate's count; the back-off is widened by
-    #: ``widen`` steps for a shift of the brake)
+    #: last iterate's), "fail-fast" (the same search, given up when its first count fails to
+    #: converge: the next, smaller share of the back-off is tried instead) or "fixed" (the
+    #: last iterate's count; the back-off is widened by ``widen`` steps for a shift of the
+    #: brake)
     resolve: str = "search"
 
     def __post_init__(self) -> None:
@@ -82,9 +86,9 @@ class StochasticConfig:
             raise ValueError(f"stochastic: limits must be some of {', '.join(LIMITS)}, got "
                              f"{self.limits!r}")
         object.__setattr__(self, "limits", tuple(name for name in LIMITS if name in self.limits))
-        if self.resolve not in ("search", "fixed"):
-            raise ValueError(f"stochastic: resolve must be 'search' or 'fixed', got "
-                             f"{self.resolve!r}")
+        if self.resolve not in RESOLVE_MODES:
+            raise ValueError(f"stochastic: resolve must be one of {', '.join(RESOLVE_MODES)}, "
+                             f"got {self.resolve!r}")
         if not self.start_noise >= 0:
             raise ValueError(f"stochastic: start_noise must be >= 0, got {self.start_noise}")
 
@@ -181,7 +185,9 @@ def solve_stochastic(omega: float, *, body: BodyModel = REFERENCE_BODY,
     task = replace(task, omega=float(omega))
     solver = solver or OptimalSolver(body, task, config)
     s = stochastic
-    nominal = solver.solve(omega, start, warm_start, backoff)
+    fail_fast = s.resolve == "fail-fast"
+    nominal = solver.solve(omega, start, warm_start, backoff,
+                           fail_fast=fail_fast and backoff is not None)
     if not nominal.converged and backoff is not None:
         nominal = solver.solve(omega, start, warm_start)  # the neighbour's back-off was too much
         backoff = None
@@ -204,8 +210,9 @@ def solve_stochastic(omega: float, *, body: BodyModel = REFERENCE_BODY,
         wanted = spread_backoff(runs, controller, s.kappa, s.widen, body, s.limits)
         for share in (1.0, 0.5, 0.25):  # towards the spread's back-off, as far as it solves
             trial = _between(backoff.at(wanted.steps), wanted, share)
-            candidate = (solver.solve(omega, start, warm_start=nominal, backoff=trial)
-                         if s.resolve == "search" else
+            candidate = (solver.solve(omega, start, warm_start=nominal, backoff=trial,
+                                      fail_fast=fail_fast)
+                         if s.resolve != "fixed" else
                          solver.solve_at(nominal.steps, omega, nominal, start, trial.at(
                              nominal.steps)))
             if candidate.converged:

@@ -128,16 +128,19 @@ class SquatBatch:
 
     def reset(self, indices: np.ndarray | list[int]) -> None:
         """Start new episodes for the given bodies (noise drawn from each body's generator)."""
-        for i in indices:
-            rng, s = self.rngs[i], self.start.noise_scale
-            q = self._start_pose(rng) + rng.uniform(-s, s, 3)
-            qd = rng.uniform(-s, s, 3)
-            self.sim.set_state(i, q, qd)
-            self.time[i] = 0.0
-            self.passed[i] = 0
+        indices = np.asarray(indices, dtype=int)
+        s, qs, qds = self.start.noise_scale, [], []
+        for i in indices:  # each body's draws from its own generator, in this order
+            rng = self.rngs[i]
+            qs.append(self._start_pose(rng) + rng.uniform(-s, s, 3))
+            qds.append(rng.uniform(-s, s, 3))
             self.noise_state[i] = self.motor_noise.start(rng)
             if self.omega_range is not None:
                 self.omegas[i] = rng.uniform(*self.omega_range)
+        if len(indices):
+            self.sim.set_state(indices, np.array(qs), np.array(qds))
+        self.time[indices] = 0.0
+        self.passed[indices] = 0
         self.sim.forward()
 
     def observation(self) -> np.ndarray:
@@ -172,11 +175,12 @@ class SquatBatch:
         info: dict[str, np.ndarray], code: np.ndarray, which: np.ndarray | range
     ) -> list[dict]:
         """Gymnasium ``info`` dicts (NaN-free) of the bodies in ``which``."""
-        clean = {k: np.nan_to_num(v) for k, v in info.items()}
-        rows = {k: (v if v.ndim > 1 else v.tolist()) for k, v in clean.items()}
+        which = np.asarray(which, dtype=int)
+        rows = {k: np.nan_to_num(v[which]) for k, v in info.items()}  # only the rows asked for
+        rows = {k: (v if v.ndim > 1 else v.tolist()) for k, v in rows.items()}
         out = []
-        for i in which:
-            d = {k: v[i] for k, v in rows.items()}
+        for j, i in enumerate(which):
+            d = {k: v[j] for k, v in rows.items()}
             if code[i] != RUNNING:
                 reason = TERMINATION_REASONS[code[i]]
                 d.update(success=reason == "success", termination_reason=reason,

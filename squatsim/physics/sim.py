@@ -30,6 +30,11 @@ from squatsim.physics.model import TIMESTEP, build_model
 SUPPORT_MODELS = ("foot", "thesis")
 _JOINT_SIGNS = np.array([1.0, -1.0, 1.0])  # hinge axes +y, -y, +y: forward tilt per radian
 
+#: the attributes :meth:`BatchedSquatSim._bind_views` makes: views into MuJoCo's data, rebuilt
+#: after unpickling rather than pickled
+_VIEWS = ("qpos", "qvel", "ctrl", "_segment_origin", "_segment_com", "_root_linvel",
+          "_push_force", "_qfrc_passive", "_qfrc_bias")
+
 _BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
               mujoco.mjtWarning.mjWARN_BADQACC)
 
@@ -78,8 +83,16 @@ class BatchedSquatSim:
         self._chain_mass = float(masses[0].sum())
         self._subtree_mass = np.cumsum(masses[:, ::-1], axis=1)[:, ::-1]
         self._gear = m.actuator_gear[:, 0].reshape(n, 3)
-        self._mtp_dofs = np.zeros((1, m.nv))
-        self._mtp_dofs[0, 0::3] = 1.0
+        if not np.array_equal(self.body_ids.ravel(), self.roots[0] + np.arange(3 * n)):
+            raise RuntimeError("build_model: a copy's bodies are not in order")
+        self._weight = _JOINT_SIGNS * self._subtree_mass / self._chain_mass
+        self._neg_weight = -self._weight
+        self._tilt_map_t = np.array(TILT_MAP).T
+        self._torque = np.zeros((n, 3))  # the joints' torques (the MTP's is the floor's)
+        # the mass matrix's right-hand sides: the forces, then unit MTP torques; the solutions
+        self._rhs = np.zeros((2, m.nv))
+        self._rhs[1, 0::3] = 1.0
+        self._qacc = np.empty((2, m.nv))
         self.ground_force = np.full(n, np.nan)  # vertical reaction Fz (N)
         self.cop = np.full(n, np.nan)  # centre of pressure, m ahead of the MTP joint
         self.shear = np.full(n, np.nan)  # horizontal reaction Fx (N, forward positive)
@@ -98,10 +111,19 @@ class BatchedSquatSim:
         self.qpos = self.data.qpos.reshape(self.n, 3)
         self.qvel = self.data.qvel.reshape(self.n, 3)
         self.ctrl = self.data.ctrl.reshape(self.n, 3)
+        d, n, first = self.data, self.n, int(self.roots[0])
+        # copy i's bodies are first + 3i .. first + 3i + 2 (build_model's order): views of them
+        rows = slice(first, first + 3 * n)
+        self._segment_origin = d.xpos[rows].reshape(n, 3, 3)[..., ::2]
+        self._segment_com = d.subtree_com[rows].reshape(n, 3, 3)[..., ::2]
+        self._root_linvel = d.subtree_linvel[rows].reshape(n, 3, 3)[:, 0]
+        self._push_force = d.xfrc_applied[rows].reshape(n, 3, 6)[..., 0]
+        self._qfrc_passive = d.qfrc_passive.reshape(n, 3)
+        self._qfrc_bias = d.qfrc_bias.reshape(n, 3)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for view in ("qpos", "qvel", "ctrl"):
+        for view in _VIEWS:
             del state[view]
         return state
 
@@ -125,10 +147,10 @@ class BatchedSquatSim:
         self.qvel[index] = qvel
 
     def _apply_perturbation(self) -> None:
-        vy = push_velocity(self.data.subtree_linvel[self.roots, 2], self.backward_push)
+        vy = push_velocity(self._root_linvel[:, 2], self.backward_push)
         force = -self.perturbation_gain * self.body.mass * vy
         self.perturbation[:] = force
-        self.data.xfrc_applied[self.body_ids, 0] = force[:, None] * self.mass_fraction
+        np.multiply(force[:, None], self.mass_fraction, out=self._push_force)
 
     def step(self, action: np.ndarray) -> np.ndarray:
         """Hold normalised torques ``action`` (n, 3) in [-1, 1] for ``frame_skip`` substeps.
@@ -156,55 +178,62 @@ class BatchedSquatSim:
         for k in _BAD_STATE:
             d.warning[k].number = 0
         desired_mtp = self.ctrl[:, 0].copy()
+        demand = desired_mtp * self._gear[:, 0]  # the MTP torque asked for (N m)
+        np.multiply(self._gear[:, 1:], self.ctrl[:, 1:], out=self._torque[:, 1:])  # held
         self.lost_footing[:] = False
         self.support_slack[:] = np.inf
-        for _ in range(self.frame_skip):
-            self._apply_perturbation()
-            self._apply_support(desired_mtp)
-            mujoco.mj_step2(m, d)
-            mujoco.mj_step1(m, d)
-            mujoco.mj_subtreeVel(m, d)
+        with np.errstate(divide="ignore", invalid="ignore"):  # the support's bounds and COP
+            for k in range(self.frame_skip):
+                self._apply_perturbation()
+                self._apply_support(demand, last=k == self.frame_skip - 1)
+                mujoco.mj_step2(m, d)
+                mujoco.mj_step1(m, d)
+                mujoco.mj_subtreeVel(m, d)
         if self.support == "foot":
             self.ctrl[:, 0] = desired_mtp
         return any(d.warning[k].number for k in _BAD_STATE)
 
-    def _apply_support(self, desired_mtp: np.ndarray) -> None:
-        """Clip the MTP torque to what the foot can deliver in this state (see module doc)."""
+    def _apply_support(self, demand: np.ndarray, last: bool = True) -> None:
+        """Clip the MTP torque ``demand`` (N m; the knee's and hip's held in ``_torque``) to what
+        the foot can deliver in this state (see module doc); the read-outs only the step's
+        ``last`` substep leaves (shear without friction, the centre of pressure) are computed
+        there alone."""
         if self.support != "foot":
             return
-        d, n = self.data, self.n
-        origin = d.xpos[self.body_ids][..., [0, 2]]  # (n, 3, 2): joint positions (x, z)
-        rel = d.subtree_com[self.body_ids][..., [0, 2]] - origin
-        weight = _JOINT_SIGNS * self._subtree_mass / self._chain_mass
-        jac_x, jac_z = weight * rel[..., 1], -weight * rel[..., 0]  # d(COM)/dq, (n, 3) each
+        n, chain = self.n, self._chain_mass
+        rel = self._segment_com - self._segment_origin  # (n, 3, 2): segment COMs from joints (x, z)
+        jac_x, jac_z = self._weight * rel[..., 1], self._neg_weight * rel[..., 0]  # d(COM)/dq
         # COM acceleration at zero joint acceleration (centripetal): each segment's link vector
         moment = self._subtree_mass[..., None] * rel
-        link = moment - np.concatenate([moment[:, 1:], np.zeros((n, 1, 2))], axis=1)
-        tilt_rate = self.qvel @ np.array(TILT_MAP).T
-        acc0 = -(tilt_rate[..., None] ** 2 * link).sum(1) / self._chain_mass  # (n, 2)
-        push = self.perturbation * self._chain_mass / self.body.mass
-        torque = self._gear * np.column_stack([np.zeros(n), self.ctrl[:, 1:]])
-        force = (torque + push[:, None] * jac_x + d.qfrc_passive.reshape(n, 3)
-                 - d.qfrc_bias.reshape(n, 3))
-        qacc = np.empty((2, self.model.nv))
-        mujoco.mj_solveM(self.model, d, qacc, np.vstack([force.reshape(1, -1), self._mtp_dofs]))
-        qacc = qacc.reshape(2, n, 3)
-        fz0 = self._chain_mass * (GRAVITY + acc0[:, 1] + (jac_z * qacc[0]).sum(1))
-        dfz = self._chain_mass * (jac_z * qacc[1]).sum(1)
-        low, high = support_bounds(fz0, dfz, self.body.heel_x, self.body.toe_x)
+        link = moment.copy()
+        link[:, :-1] -= moment[:, 1:]
+        tilt_rate = self.qvel @ self._tilt_map_t
+        acc0 = -(tilt_rate[..., None] ** 2 * link).sum(1) / chain  # (n, 2)
+        push = self.perturbation * chain / self.body.mass
+        force = self._rhs[0].reshape(n, 3)
+        np.add(self._torque, push[:, None] * jac_x, out=force)
+        force += self._qfrc_passive
+        force -= self._qfrc_bias
+        mujoco.mj_solveM(self.model, self.data, self._qacc, self._rhs)
+        qacc = self._qacc.reshape(2, n, 3)
+        fz0 = chain * (GRAVITY + acc0[:, 1] + (jac_z * qacc[0]).sum(1))
+        dfz = chain * (jac_z * qacc[1]).sum(1)
+        low, high = _support_bounds(fz0, dfz, self.body.heel_x, self.body.toe_x)
         limit = self._gear[:, 0]
-        tau = np.clip(desired_mtp * limit, np.maximum(low, -limit), np.minimum(high, limit))
+        tau = np.clip(demand, np.maximum(low, -limit), np.minimum(high, limit))
         self.ctrl[:, 0] = tau / limit
         self.ground_force = fz0 + dfz * tau
-        demand = desired_mtp * limit
-        slack = np.column_stack([high - demand, demand - low, self.ground_force])
-        np.minimum(self.support_slack, slack, out=self.support_slack)
-        acc_x = acc0[:, 0] + (jac_x * (qacc[0] + qacc[1] * tau[:, None])).sum(1)
-        self.shear = self._chain_mass * acc_x - push
+        slack = self.support_slack
+        np.minimum(slack[:, 0], high - demand, out=slack[:, 0])
+        np.minimum(slack[:, 1], demand - low, out=slack[:, 1])
+        np.minimum(slack[:, 2], self.ground_force, out=slack[:, 2])
         self.lost_footing |= self.ground_force < 0
+        if self.friction is not None or last:
+            acc_x = acc0[:, 0] + (jac_x * (qacc[0] + qacc[1] * tau[:, None])).sum(1)
+            self.shear = chain * acc_x - push
         if self.friction is not None:
             self.lost_footing |= np.abs(self.shear) > self.friction * self.ground_force
-        with np.errstate(divide="ignore", invalid="ignore"):
+        if last:
             self.cop = np.where(self.ground_force > 0, -tau / self.ground_force, np.nan)
 
     def _isolate(self, action: np.ndarray, start: tuple) -> np.ndarray:
@@ -276,7 +305,13 @@ def support_bounds(
     ``tau``. Where no torque keeps ``Fz >= 0`` (the body would leave the floor) both are 0.
     """
     with np.errstate(divide="ignore", invalid="ignore"):
-        high = -heel_x * fz0 / (1.0 + heel_x * dfz)
-        low = -toe_x * fz0 / (1.0 + toe_x * dfz)
+        return _support_bounds(fz0, dfz, heel_x, toe_x)
+
+
+def _support_bounds(fz0: np.ndarray, dfz: np.ndarray, heel_x: float,
+                    toe_x: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`support_bounds` without its floating-point error state (the caller's)."""
+    high = -heel_x * fz0 / (1.0 + heel_x * dfz)
+    low = -toe_x * fz0 / (1.0 + toe_x * dfz)
     empty = ~(low <= high)
     return np.where(empty, 0.0, low), np.where(empty, 0.0, high)
