@@ -49,9 +49,18 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                         help="per-omega solver: a unit may use the same trial's policy trained "
                              "at an omega this close if it earns more of the unit's own reward "
                              "(default: preset's, 0.1; 0 = each unit's own policy)")
-    parser.add_argument("--task", default="well-posed", choices=("well-posed", "thesis"),
+    parser.add_argument("--task", default="well-posed", choices=("well-posed", "thesis", "noisy"),
                         help="the task trained in: the well-posed task (default; "
-                             "docs/deviations.md S14-S17) or the thesis's as printed")
+                             "docs/deviations.md S14-S17), the thesis's as printed, or the "
+                             "well-posed task on the noisy body (squatsim/SquatToStand-v2)")
+    parser.add_argument("--action-mean", choices=("torque", "holding"), default=None,
+                        help="the policy's mean action: torques (SB3's, the preset's) or "
+                             "torques about the holding torque (docs/deviations.md R14)")
+    parser.add_argument("--sde", action="store_true", default=None,
+                        help="gSDE exploration (state-dependent noise) instead of SB3's")
+    parser.add_argument("--log-std-init", type=float, default=None,
+                        help="the policy's initial log standard deviation (default: the "
+                             "preset's, -1)")
     options.add_workers(parser, None)
     options.add_backend(parser)
     options.add_seed(parser)
@@ -65,7 +74,8 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
             args.out, preset=args.preset, omegas=args.omegas, trials=args.trials,
             steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
             show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius,
-            task=args.task)
+            task=args.task, action_mean=args.action_mean, use_sde=args.sde,
+            log_std_init=args.log_std_init)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -326,3 +336,78 @@ def demo_subjects(argv: Sequence[str] | None = None, prog: str | None = None) ->
               f"{s['trials']} trials ({s['attempts']} attempts)")
     print(f"wrote {args.out}")
     return 0 if all(s["trials"] for s in summary) else 1
+
+
+JUDGE = """\
+PPO's policies against the noisy body's reference, on the same noise draws.
+
+Each policy acts with its mean action in the reference grid's closed loop (the grid's body,
+task, solver settings and motor noise), its bodies seeded as the grid's own judgement was
+(``eval_seed + i``, ``eval_episodes`` rises), so both meet the same starts and torque noise.
+Per omega: success rate and mean return with 95 % intervals, beside the reference's, their
+ratio, and the bars (success >= 0.95, mean return within 5 % of the reference's).
+Example: squatsim ppo judge --templates runs/ppo-noisy --reference
+         results/optimal-stochastic-grid --out runs/ppo-noisy/judged.json
+"""
+
+
+def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim ppo judge`` (``scripts/judge_ppo.py``)."""
+    parser = options.parser(prog, JUDGE)
+    parser.add_argument("--templates", type=Path, action="append", default=[],
+                        help="a template dataset (squatsim ppo templates): each omega's first "
+                             "trial's policy, or the conditioned solver's first (repeat)")
+    parser.add_argument("--policy", action="append", default=[], metavar="OMEGA=ZIP",
+                        help="a policy and the omega it was trained for (repeat)")
+    parser.add_argument("--reference", type=Path, required=True,
+                        help="a noisy reference grid (squatsim optimal stochastic)")
+    options.add_out(parser, Path("runs/ppo-judged.json"), what="JSON file")
+    args = parser.parse_args(argv)
+    from plumbing.files import write_json_atomic
+    from squatsim.studies.ppo_reference import judge_against_reference
+
+    try:
+        policies = _judged_policies(args.templates, args.policy)
+        result = judge_against_reference(policies, args.reference)
+    except (ValueError, FileNotFoundError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    write_json_atomic(args.out, result)
+    for row in result["rows"]:
+        p, r = row["ppo"], row["reference"]
+        print(f"omega {row['omega']:.2f}: PPO success {p['success_rate']:.3f}, mean return "
+              f"{p['mean_return']:.1f}; reference {r['success_rate']:.3f}, "
+              f"{r['mean_return']:.1f}; ratio {row['return_ratio']:.3f}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _judged_policies(datasets: list[Path], specs: list[str]) -> dict[float, Path]:
+    """omega -> policy file from ``--templates`` folders and ``--policy OMEGA=ZIP`` values."""
+    import json
+
+    from squatsim.ppo.units import Unit, policy_dir
+
+    policies: dict[float, Path] = {}
+    for root in datasets:
+        manifest = root / "manifest.json"
+        if not manifest.is_file():
+            raise ValueError(f"{manifest}: no template dataset here (squatsim ppo templates)")
+        config = json.loads(manifest.read_text()).get("config", {})
+        conditioned = config.get("solver_kind", "per-omega") == "conditioned"
+        for omega in config.get("omegas", []):
+            unit = Unit(None if conditioned else float(omega), 1, 0)
+            path = policy_dir(root, unit) / "policy.zip"
+            if path.is_file():
+                policies[float(omega)] = path
+    for spec in specs:
+        omega, sep, path = spec.partition("=")
+        try:
+            policies[float(omega)] = Path(path)
+        except ValueError:
+            sep = ""
+        if not sep or not path:
+            raise ValueError(f"--policy: {spec!r} is not OMEGA=ZIP")
+    if not policies:
+        raise ValueError("give --templates with trained policies or --policy OMEGA=ZIP")
+    return policies

@@ -13,6 +13,7 @@ import numpy as np
 
 from squatsim.physics.body import BodyModel
 from squatsim.physics.model import standing_com_height
+from squatsim.physics.noise import NOISY_BODY
 
 # Why an episode ended; index 0 means it goes on.
 TERMINATION_REASONS = ("", "success", "nonfinite", "joint_limit", "head_low", "time_limit",
@@ -210,9 +211,11 @@ WELL_POSED_PHYSICS = {"support": "foot", "backward_push": True}
 #: The thesis's task as printed (eqs. 12-14, a pinned MTP joint with a fixed torque limit).
 THESIS_TASK = {"reward": "thesis", "effort_power": 1.0, "height_weight": 1.0}
 THESIS_PHYSICS = {"support": "thesis", "backward_push": False}
-#: Env keyword arguments of each named task (``--task`` of the commands that train or solve).
+#: Env keyword arguments of each named task (``--task`` of the commands that train or solve);
+#: "noisy" is the well-posed task on the noisy body (``squatsim/SquatToStand-v2``)
 TASKS = {"well-posed": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS},
-         "thesis": {**THESIS_TASK, **THESIS_PHYSICS}}
+         "thesis": {**THESIS_TASK, **THESIS_PHYSICS},
+         "noisy": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY}}
 
 
 def recorded_task(record: dict) -> TaskConfig:

@@ -12,7 +12,7 @@ import numpy as np
 from comtraj import omega_folder
 from plumbing.files import unwritable_reason
 from squatsim.physics.task import TASKS
-from squatsim.ppo.solver import SolverConfig
+from squatsim.ppo.solver import ACTION_MEANS, SolverConfig
 
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
 SOLVERS = ("per-omega", "conditioned")
@@ -69,7 +69,9 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
 
 def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
                steps: int | None, solver_kind: str = "per-omega",
-               pool_radius: float | None = None, task: str | None = None
+               pool_radius: float | None = None, task: str | None = None,
+               action_mean: str | None = None, use_sde: bool | None = None,
+               log_std_init: float | None = None
                ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
     """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
     policy pool belongs to the per-omega solver only (0 for the conditioned one). ``task`` (a
@@ -89,6 +91,17 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
     solver = p.solver if steps is None else replace(p.solver, total_steps=int(steps))
     if task is not None:
         solver = replace(solver, env_kwargs={**TASKS[task], **solver.env_kwargs})
+    if action_mean is not None:
+        if action_mean not in ACTION_MEANS:
+            raise OptionError(f"--action-mean: must be one of {', '.join(ACTION_MEANS)}, got "
+                              f"{action_mean!r}")
+        solver = replace(solver, action_mean=action_mean)
+    if use_sde is not None:
+        solver = replace(solver, use_sde=bool(use_sde))
+    if log_std_init is not None:
+        if not (np.isfinite(log_std_init) and -10 <= log_std_init <= 2):
+            raise OptionError(f"--log-std-init: must be in [-10, 2], got {log_std_init!r}")
+        solver = replace(solver, log_std_init=float(log_std_init))
     if solver_kind == "conditioned":
         pool_radius = 0.0
     elif pool_radius is None:

@@ -26,6 +26,9 @@ from squatsim.envs.vec_env import SquatVecEnv, make_vec_env
 from squatsim.physics.task import RUNNING, TERMINATION_REASONS
 from squatsim.seeds import derived_seed
 
+#: the policy's action means (:attr:`SolverConfig.action_mean`)
+ACTION_MEANS = ("torque", "holding")
+
 
 @dataclass(frozen=True)
 class SolverConfig:
@@ -51,6 +54,14 @@ class SolverConfig:
     eval_episodes: int = 20
     eval_deterministic: bool = False  # evaluate the stochastic policy PPO learned (see docs)
     env_kwargs: dict = field(default_factory=dict)
+    #: the policy's mean action: "torque" (SB3's: zero is limp) or "holding" (about the torque
+    #: that holds the current state, :class:`~squatsim.ppo.policy.HoldingTorquePolicy`; R14)
+    action_mean: str = "torque"
+    use_sde: bool = False  # gSDE (Raffin et al.): state-dependent exploration noise
+
+    #: the fields added after records were first written, left out of a record at their defaults
+    #: so that runs recorded before them resume
+    _LATER_FIELDS = {"action_mean": "torque", "use_sde": False}
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.n_steps < 1:
@@ -60,10 +71,16 @@ class SolverConfig:
                              f"{self.curriculum_start}")
         if "omega" in self.env_kwargs:
             raise ValueError("solver: pass omega to train_policy, not in env_kwargs")
+        if self.action_mean not in ACTION_MEANS:
+            raise ValueError(f"solver: action_mean must be one of {', '.join(ACTION_MEANS)}, "
+                             f"got {self.action_mean!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
+        for name, default in self._LATER_FIELDS.items():
+            if d[name] == default:
+                del d[name]
         return d
 
     @classmethod
@@ -250,12 +267,17 @@ def _train_ppo(
 
     torch.manual_seed(seed)
     arch = list(config.net_arch)
+    policy_kwargs: dict = dict(net_arch=dict(pi=arch, vf=arch), log_std_init=config.log_std_init)
+    policy: object = "MlpPolicy"
+    if config.action_mean == "holding":
+        from squatsim.ppo.policy import HoldingTorquePolicy
+
+        policy, policy_kwargs["body"] = HoldingTorquePolicy, env.batch.body
     model = PPO(
-        "MlpPolicy", ScaledReward(env), n_steps=config.n_steps, batch_size=config.batch_size,
+        policy, ScaledReward(env), n_steps=config.n_steps, batch_size=config.batch_size,
         n_epochs=config.n_epochs, learning_rate=config.learning_rate, gamma=config.gamma,
         gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef,
-        policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), log_std_init=config.log_std_init),
-        seed=seed, device="cpu", verbose=0,
+        use_sde=config.use_sde, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0,
     )
     model.learn(config.total_steps, callback=Monitor())
     wall = time.perf_counter() - t0

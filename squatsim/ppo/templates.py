@@ -136,13 +136,18 @@ def generate_templates(
     solver: str = "per-omega",
     pool_radius: float | None = None,
     task: str | None = "well-posed",
+    action_mean: str | None = None,
+    use_sde: bool | None = None,
+    log_std_init: float | None = None,
 ) -> dict:
     """Run every unfinished unit; returns a summary. Options are checked before any work.
 
     ``solver`` is ``"per-omega"`` (one training per unit, Algorithm 4) or ``"conditioned"``
     (one omega-conditioned training per trial, evaluated at every omega). ``pool_radius``
     (per-omega only; default the preset's) sets the policy pool; 0 turns it off. ``task``
-    names the task trained in (:data:`squatsim.physics.task.TASKS`; ``None``: the env's defaults).
+    names the task trained in (:data:`squatsim.physics.task.TASKS`; ``None``: the env's defaults);
+    ``action_mean``, ``use_sde`` and ``log_std_init`` override the preset's
+    :class:`SolverConfig` fields.
     """
     from tqdm import tqdm
 
@@ -151,7 +156,8 @@ def generate_templates(
     root = Path(root)
     solver_kind = solver
     omegas, trials, solver_cfg, pool_radius = run_config(preset, omegas, trials, steps,
-                                                         solver_kind, pool_radius, task)
+                                                         solver_kind, pool_radius, task,
+                                                         action_mean, use_sde, log_std_init)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
     seeding = prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)

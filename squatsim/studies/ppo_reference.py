@@ -1,0 +1,84 @@
+"""PPO's policies against the noisy body's reference, on the same noise draws (issue 30, section 1).
+
+A trained policy acts with its mean action (the noise is the body's, not the learner's) in the
+reference grid's own closed loop: :func:`~squatsim.optimal.tracking.closed_loop_rollouts` with the
+grid's body, task, solver settings and motor noise, bodies seeded ``eval_seed + i`` exactly as the
+grid's judgement (``record.json``'s ``judged``) was, so both meet the same start poses and the same
+torque-noise draws. Per omega: both judgements (success rate with its 95 % Wilson interval, mean
+return with its 95 % interval), the ratio of the mean returns and the two bars: success >= 0.95
+and a mean return within 5 % of the reference's. A policy above the reference says the reference
+is not optimal.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from comtraj import omega_folder
+from squatsim.optimal.noisy_reference import ReferenceGrid
+from squatsim.optimal.stochastic import judge
+from squatsim.optimal.tracking import closed_loop_rollouts
+from squatsim.physics.task import TaskConfig
+
+#: the bars of issue 30, section 1
+MIN_SUCCESS, RETURN_SHARE = 0.95, 0.95
+
+
+def policy_controller(model, omega: float | None = None):
+    """A PPO model as a closed-loop controller ``(step, state) -> torques``: its mean action on
+    the env's observation, the state (q, qd), with ``omega`` as a last column for an
+    omega-conditioned policy."""
+    def controller(step: np.ndarray, state: np.ndarray) -> np.ndarray:
+        obs = state if omega is None else np.column_stack([state, np.full(len(state), omega)])
+        obs = np.nan_to_num(obs.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        return np.asarray(model.predict(obs, deterministic=True)[0], dtype=float)
+
+    return controller
+
+
+def judge_against_reference(policies: dict[float, str | Path], reference: str | Path) -> dict:
+    """Per omega of ``policies`` (omega -> a PPO ``.zip``, per-omega or omega-conditioned; each
+    omega must be one of the grid's), the policy's and the reference's judgement on the grid's
+    evaluation seeds."""
+    from stable_baselines3 import PPO
+
+    grid = ReferenceGrid.open(reference)
+    manifest = grid.manifest
+    episodes, seed = int(manifest["eval_episodes"]), int(manifest["eval_seed"])
+    stochastic = grid.stochastic
+    rows = []
+    for omega, path in sorted(policies.items()):
+        if not any(abs(omega - w) < 1e-9 for w in grid.omegas):
+            raise ValueError(f"{grid.path}: no reference at omega {omega} (the grid has "
+                             f"{', '.join(f'{w:g}' for w in grid.omegas)})")
+        i = grid.nearest(omega)
+        record = json.loads((grid.path / omega_folder(grid.omegas[i]) / "record.json")
+                            .read_text())
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"{path}: policy file not found")
+        model = PPO.load(path, device="cpu")
+        observed = int(model.observation_space.shape[0])
+        if observed not in (6, 7):
+            raise ValueError(f"{path}: a policy of the state (q, qd), and omega if it is "
+                             f"omega-conditioned, is needed; this one observes {observed} numbers")
+        task = replace(TaskConfig(**grid.task), omega=float(grid.omegas[i]))
+        controller = policy_controller(model, task.omega if observed == 7 else None)
+        runs = closed_loop_rollouts(controller, task.omega,
+                                    stochastic.start_noise, episodes, seed, body=grid.body,
+                                    task=task, config=grid.config,
+                                    motor_noise=stochastic.motor_noise)
+        ppo, ref = judge(runs), record["judged"]
+        ratio = ppo["mean_return"] / ref["mean_return"]
+        rows.append({"omega": task.omega, "policy": str(path), "ppo": ppo, "reference": ref,
+                     "return_ratio": ratio,
+                     "success_bar": ppo["success_rate"] >= MIN_SUCCESS,
+                     "return_bar": ratio >= RETURN_SHARE,
+                     "beats_reference": ppo["mean_return_interval"][0]
+                     > ref["mean_return_interval"][1]})
+    return {"reference": str(grid.path), "episodes": episodes, "eval_seed": seed,
+            "bars": {"success": MIN_SUCCESS, "return_share": RETURN_SHARE}, "rows": rows}
+

@@ -1,0 +1,158 @@
+"""The PPO policy whose mean action is about the body's holding torque (squatsim.ppo.policy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from squatsim.envs.vec_env import make_vec_env
+from squatsim.envs.versions import version_kwargs
+from squatsim.physics.body import REFERENCE_BODY, BodyModel
+from squatsim.physics.sim import BatchedSquatSim
+from squatsim.ppo.policy import holding_torque
+from squatsim.ppo.solver import SolverConfig, train_policy
+
+OTHER_BODY = BodyModel.from_anthropometry(1.62, 55.0, "female")
+NOISY = version_kwargs("squatsim/SquatToStand-v2")
+
+
+def test_the_holding_torque_is_mujocos_bias_force_over_the_limits():
+    n = 32
+    sim = BatchedSquatSim(n, OTHER_BODY, perturbation_gain=0.0)
+    rng = np.random.default_rng(3)
+    q = rng.uniform([-0.3, 0, -0.4], [1.2, 2.7, 2.4], (n, 3))
+    qd = rng.uniform(-3, 3, (n, 3))
+    sim.set_state(slice(None), q, qd)
+    sim.forward()
+    obs = torch.tensor(np.hstack([q, qd]))
+    expected = sim.data.qfrc_bias.reshape(n, 3) / np.array(OTHER_BODY.torque_limits)
+    np.testing.assert_allclose(holding_torque(OTHER_BODY, obs).numpy(), expected, atol=1e-9)
+
+
+def _model(config: SolverConfig, steps: int = 64):
+    config = SolverConfig(**{**config.__dict__, "total_steps": steps, "n_envs": 4, "n_steps": 16,
+                             "batch_size": 64, "eval_episodes": 2})
+    model, _ = train_policy(0.5, 0, config)
+    return model
+
+
+def test_the_mean_action_is_the_network_plus_the_holding_torque_and_survives_saving(tmp_path):
+    from stable_baselines3 import PPO
+
+    model = _model(SolverConfig(action_mean="holding", env_kwargs=NOISY))
+    obs = make_vec_env(8, seed=1, **NOISY).reset()
+    with torch.no_grad():
+        t = torch.as_tensor(obs)
+        latent_pi, _ = model.policy.mlp_extractor(model.policy.extract_features(t))
+        mean = model.policy.action_net(latent_pi) + holding_torque(model.policy.body, t)
+    action, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(action, np.clip(mean.numpy(), -1, 1), atol=1e-6)
+    model.save(tmp_path / "policy.zip")
+    again = PPO.load(tmp_path / "policy.zip", device="cpu")
+    np.testing.assert_array_equal(again.predict(obs, deterministic=True)[0], action)
+    assert again.policy.body == model.policy.body
+
+
+def _steps_on_feet(action_fn, n: int = 64) -> np.ndarray:
+    """Control steps until each squatting body's episode ends, under ``action_fn(obs)``."""
+    vec = make_vec_env(n, seed=0, full_info=True, **NOISY)
+    obs = vec.reset()
+    length = np.zeros(n, dtype=int)
+    alive = np.ones(n, dtype=bool)
+    for k in range(400):
+        obs, _, done, _ = vec.step(action_fn(obs))
+        length[done & alive] = k + 1
+        alive &= ~done
+        if not alive.any():
+            break
+    return length
+
+
+def test_a_zero_network_holds_the_squat_far_longer_about_the_holding_torque():
+    """The mechanism R14 rests on: SB3's zero action is limp, and the squatting body drops onto
+    its joint limits within a quarter second; zero about the holding torque keeps it up for
+    more than a second (both under v2's motor noise)."""
+    limp = _steps_on_feet(lambda obs: np.zeros((len(obs), 3)))
+    held = _steps_on_feet(lambda obs: holding_torque(REFERENCE_BODY,
+                                                     torch.as_tensor(obs)).numpy())
+    assert np.median(limp) <= 15 < 50 <= np.median(held)
+
+
+def test_a_bad_action_mean_is_refused_and_defaults_stay_out_of_records():
+    with pytest.raises(ValueError, match="action_mean must be one of torque, holding"):
+        SolverConfig(action_mean="limp")
+    record = SolverConfig().to_dict()
+    assert "action_mean" not in record and "use_sde" not in record  # records before them
+    held = SolverConfig(action_mean="holding", use_sde=True)
+    assert SolverConfig.from_dict(held.to_dict()) == held
+
+
+def test_ppo_templates_train_the_noisy_task_about_the_holding_torque(tmp_path, monkeypatch):
+    """``squatsim ppo templates --task noisy --action-mean holding --sde`` reaches the solver's
+    config (v2's settings, the holding mean, gSDE); a bad mean is refused before any work."""
+    import squatsim.ppo.templates as templates_module
+    from squatsim.ppo.presets import OptionError, run_config
+    from squatsim_cli.datasets import templates
+
+    seen = {}
+
+    def fake(out, **kw):
+        seen.update(kw)
+        return {"finished": [], "failed": [], "interrupted": False}
+
+    monkeypatch.setattr(templates_module, "generate_templates", fake)
+    assert templates(["--task", "noisy", "--action-mean", "holding", "--sde", "--quiet",
+                      "--out", str(tmp_path / "t")]) == 0
+    _, _, solver, _ = run_config("smoke", None, None, None, task=seen["task"],
+                                 action_mean=seen["action_mean"], use_sde=seen["use_sde"])
+    assert (solver.action_mean, solver.use_sde) == ("holding", True)
+    assert all(solver.env_kwargs[k] == v for k, v in NOISY.items()
+               if k in solver.env_kwargs and k.startswith("motor_noise"))
+    assert solver.env_kwargs["motor_noise_signal"] == 0.02
+    with pytest.raises(OptionError, match="--action-mean: must be one of torque, holding"):
+        run_config("smoke", None, None, None, action_mean="limp")
+
+
+def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
+    """The judge's closed loop is the one the grid was judged in: the grid's own controller
+    played through it repeats the grid's record exactly, and a policy's judgement there is its
+    env evaluation on the same seeds (``evaluate_policy``)."""
+    import json
+    from dataclasses import replace
+    from pathlib import Path
+
+    from squatsim.optimal.noisy_reference import ReferenceGrid
+    from squatsim.optimal.stochastic import judge
+    from squatsim.optimal.tracking import closed_loop_rollouts
+    from squatsim.physics.task import TaskConfig
+    from squatsim.ppo.solver import evaluate_policy
+    from squatsim.studies.ppo_reference import judge_against_reference
+    from squatsim_cli.datasets import judge as judge_command
+
+    grid_path = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
+    grid = ReferenceGrid.open(grid_path)
+    i = grid.omegas.index(0.5)
+    task = replace(TaskConfig(**grid.task), omega=0.5)
+    s = grid.stochastic
+    own = judge(closed_loop_rollouts(grid.controller(i), 0.5, s.start_noise,
+                                     grid.manifest["eval_episodes"], grid.manifest["eval_seed"],
+                                     body=grid.body, task=task, config=grid.config,
+                                     motor_noise=s.motor_noise))
+    record = json.loads((grid_path / "omega_0.50" / "record.json").read_text())["judged"]
+    assert own == record
+    model = _model(SolverConfig(action_mean="holding", env_kwargs=NOISY))
+    model.save(tmp_path / "policy.zip")
+    result = judge_against_reference({0.5: tmp_path / "policy.zip"}, grid_path)
+    row = result["rows"][0]
+    assert row["reference"] == record and result["episodes"] == 256
+    episodes = evaluate_policy(model, 0.5, 256, seed=grid.manifest["eval_seed"],
+                               env_kwargs=NOISY, deterministic=True)
+    assert row["ppo"]["mean_return"] == pytest.approx(
+        np.mean([e.episode_return for e in episodes]), abs=1e-9)
+    assert row["return_ratio"] == pytest.approx(row["ppo"]["mean_return"] /
+                                                record["mean_return"])
+    with pytest.raises(ValueError, match="no reference at omega 0.55"):
+        judge_against_reference({0.55: tmp_path / "policy.zip"}, grid_path)
+    assert judge_command(["--policy", "0.5", "--reference", str(grid_path),
+                          "--out", str(tmp_path / "j.json")]) == 2
