@@ -375,9 +375,12 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     write_json_atomic(args.out, result)
     for row in result["rows"]:
         p, r = row["ppo"], row["reference"]
+        pm, rm = row["ppo_metrics"], row["reference_metrics"]
         print(f"omega {row['omega']:.2f}: PPO success {p['success_rate']:.3f}, mean return "
-              f"{p['mean_return']:.1f}; reference {r['success_rate']:.3f}, "
-              f"{r['mean_return']:.1f}; ratio {row['return_ratio']:.3f}")
+              f"{p['mean_return']:.1f}, rise {pm['duration']:.2f} s, torque "
+              f"{pm['total_torque']:.0f} N m s; reference {r['success_rate']:.3f}, "
+              f"{r['mean_return']:.1f}, {rm['duration']:.2f} s, {rm['total_torque']:.0f} N m s; "
+              f"return ratio {row['return_ratio']:.3f}")
     print(f"wrote {args.out}")
     return 0
 

@@ -5,9 +5,10 @@ reference grid's own closed loop: :func:`~squatsim.optimal.tracking.closed_loop_
 grid's body, task, solver settings and motor noise, bodies seeded ``eval_seed + i`` exactly as the
 grid's judgement (``record.json``'s ``judged``) was, so both meet the same start poses and the same
 torque-noise draws. Per omega: both judgements (success rate with its 95 % Wilson interval, mean
-return with its 95 % interval), the ratio of the mean returns and the two bars: success >= 0.95
-and a mean return within 5 % of the reference's. A policy above the reference says the reference
-is not optimal.
+return with its 95 % interval) and execution metrics (rise duration, area, lean, margins, total
+torque: :func:`~squatsim.optimal.noisy_reference.execution_metrics`), the ratio of the mean
+returns and the two bars: success >= 0.95 and a mean return within 5 % of the reference's. A
+policy above the reference says the reference is not optimal.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import omega_folder
-from squatsim.optimal.noisy_reference import ReferenceGrid
+from squatsim.optimal.noisy_reference import ReferenceGrid, execution_metrics
 from squatsim.optimal.stochastic import judge
 from squatsim.optimal.tracking import closed_loop_rollouts
 from squatsim.physics.task import TaskConfig
@@ -74,6 +75,7 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
         ppo, ref = judge(runs), record["judged"]
         ratio = ppo["mean_return"] / ref["mean_return"]
         rows.append({"omega": task.omega, "policy": str(path), "ppo": ppo, "reference": ref,
+                     "ppo_metrics": execution_metrics(runs), "reference_metrics": record["metrics"],
                      "return_ratio": ratio,
                      "success_bar": ppo["success_rate"] >= MIN_SUCCESS,
                      "return_bar": ratio >= RETURN_SHARE,
