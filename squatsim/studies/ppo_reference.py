@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from comtraj import omega_folder
+from squatsim.envs.rollout import Policy, load_policy, observes_omega
 from squatsim.optimal.noisy_reference import ReferenceGrid, execution_metrics
 from squatsim.optimal.stochastic import judge
 from squatsim.optimal.tracking import closed_loop_rollouts
@@ -29,14 +30,14 @@ from squatsim.physics.task import TaskConfig
 MIN_SUCCESS, RETURN_SHARE = 0.95, 0.95
 
 
-def policy_controller(model, omega: float | None = None):
-    """A PPO model as a closed-loop controller ``(step, state) -> torques``: its mean action on
-    the env's observation, the state (q, qd), with ``omega`` as a last column for an
-    omega-conditioned policy."""
+def policy_controller(policy: Policy, omega: float | None = None):
+    """A policy (:func:`~squatsim.envs.rollout.load_policy`'s, acting on the env's observation) as
+    a closed-loop controller ``(step, state) -> torques``, with ``omega`` as the observation's last
+    column for an omega-conditioned policy."""
     def controller(step: np.ndarray, state: np.ndarray) -> np.ndarray:
         obs = state if omega is None else np.column_stack([state, np.full(len(state), omega)])
         obs = np.nan_to_num(obs.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-        return np.asarray(model.predict(obs, deterministic=True)[0], dtype=float)
+        return np.asarray(policy(obs), dtype=float)
 
     return controller
 
@@ -45,8 +46,6 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
     """Per omega of ``policies`` (omega -> a PPO ``.zip``, per-omega or omega-conditioned; each
     omega must be one of the grid's), the policy's and the reference's judgement on the grid's
     evaluation seeds."""
-    from stable_baselines3 import PPO
-
     grid = ReferenceGrid.open(reference)
     manifest = grid.manifest
     episodes, seed = int(manifest["eval_episodes"]), int(manifest["eval_seed"])
@@ -59,15 +58,13 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
         i = grid.nearest(omega)
         record = json.loads((grid.path / omega_folder(grid.omegas[i]) / "record.json")
                             .read_text())
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"{path}: policy file not found")
-        model = PPO.load(path, device="cpu")
-        observed = int(model.observation_space.shape[0])
+        policy = load_policy(path)  # the mean action
+        observed = getattr(policy, "observation_size", 6)
         if observed not in (6, 7):
             raise ValueError(f"{path}: a policy of the state (q, qd), and omega if it is "
                              f"omega-conditioned, is needed; this one observes {observed} numbers")
         task = replace(TaskConfig(**grid.task), omega=float(grid.omegas[i]))
-        controller = policy_controller(model, task.omega if observed == 7 else None)
+        controller = policy_controller(policy, task.omega if observes_omega(policy) else None)
         runs = closed_loop_rollouts(controller, task.omega,
                                     stochastic.start_noise, episodes, seed, body=grid.body,
                                     task=task, config=grid.config,
