@@ -12,7 +12,7 @@ import numpy as np
 from comtraj import omega_folder
 from plumbing.files import unwritable_reason
 from squatsim.physics.task import TASKS
-from squatsim.ppo.solver import ACTION_MEANS, SolverConfig
+from squatsim.ppo.solver import SolverConfig
 
 OMEGA_GRID = tuple(round(0.1 * k, 1) for k in range(11))
 SOLVERS = ("per-omega", "conditioned")
@@ -92,10 +92,11 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
     if task is not None:
         solver = replace(solver, env_kwargs={**TASKS[task], **solver.env_kwargs})
     if action_mean is not None:
-        if action_mean not in ACTION_MEANS:
-            raise OptionError(f"--action-mean: must be one of {', '.join(ACTION_MEANS)}, got "
-                              f"{action_mean!r}")
-        solver = replace(solver, action_mean=action_mean)
+        try:
+            solver = replace(solver, action_mean=action_mean)
+        except ValueError as err:  # SolverConfig's own check
+            raise OptionError(f"--action-mean: {str(err).removeprefix('solver: action_mean ')}"
+                              ) from err
     if use_sde is not None:
         solver = replace(solver, use_sde=bool(use_sde))
     if log_std_init is not None:

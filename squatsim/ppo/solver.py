@@ -61,7 +61,7 @@ class SolverConfig:
 
     #: the fields added after records were first written, left out of a record at their defaults
     #: so that runs recorded before them resume
-    _LATER_FIELDS = {"action_mean": "torque", "use_sde": False}
+    _LATER_FIELDS = ("action_mean", "use_sde")
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.n_steps < 1:
@@ -78,8 +78,8 @@ class SolverConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["net_arch"] = list(self.net_arch)
-        for name, default in self._LATER_FIELDS.items():
-            if d[name] == default:
+        for name in self._LATER_FIELDS:
+            if d[name] == type(self).__dataclass_fields__[name].default:
                 del d[name]
         return d
 
