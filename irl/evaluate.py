@@ -1,9 +1,10 @@
 """The IRL commands as functions of keyword arguments: the study on a template dataset
 (:func:`evaluate_irl`, ``squatsim irl study``), omega of recorded subjects on one bank
 (:func:`evaluate_human`, ``squatsim irl human``) or on a bank per group of files
-(:func:`evaluate_human_groups`, ``squatsim irl human --subjects``), and parameter recovery
-(:func:`evaluate_recovery`, ``squatsim irl recovery``). Each prints what it did and returns the
-command's exit status; their options are parsed in ``squatsim_cli.irl`` and
+(:func:`evaluate_human_groups`, ``squatsim irl human --subjects``), parameter recovery
+(:func:`evaluate_recovery`, ``squatsim irl recovery``) and recovery across solvers
+(:func:`evaluate_cross_solver`, ``squatsim irl cross-solver``). Each prints what it did and
+returns the command's exit status; their options are parsed in ``squatsim_cli.irl`` and
 ``squatsim_cli.human`` (``squatsim demo`` calls the first two directly)."""
 
 from __future__ import annotations
@@ -227,4 +228,65 @@ def evaluate_recovery(out: Path, *, train_bank: Path | None = None,
     paths = write_recovery_outputs(result, out)
     print(summary_table(result))
     print(f"\nwrote {', '.join(p.name for p in paths.values())} in {out}")
+    return 0
+
+
+#: the MAE a method must reach on another solver's rises (issue 30, section 4)
+CROSS_SOLVER_MAE = 0.1
+
+
+def evaluate_cross_solver(out: Path, solvers: Sequence[tuple[str, Path, Path]], *,
+                          preset_name: str = "quick", methods: Sequence[str] | None = None,
+                          seed: int = 0) -> int:
+    """Every method fitted on each solver's training bank and tested on every solver's test
+    bank: whether an estimator learned omega or one solver's quirks. ``solvers`` are
+    ``(name, train_bank, test_bank)``; each (fit, test) pair is one :func:`evaluate_recovery` in
+    ``out/fit-A_test-B`` (the same solver's pair is the baseline), reused on a re-run when its
+    banks and options are unchanged. Writes ``out/cross_solver.json`` and ``.csv`` (MAE, bias,
+    R² per method and pair, against :data:`CROSS_SOLVER_MAE`) and prints the table; returns the
+    exit status."""
+    import csv
+    import json
+
+    out = Path(out)
+    names = [name for name, _, _ in solvers]
+    if len(solvers) < 2 or len(set(names)) != len(names):
+        raise ValueError("cross-solver: give two or more solvers with different names")
+    rows, pairs = [], []
+    for fit_name, train, _ in solvers:
+        for test_name, _, test in solvers:
+            folder = out / f"fit-{fit_name}_test-{test_name}"
+            key = {"train_bank": str(train), "test_bank": str(test), "preset": preset_name,
+                   "methods": None if methods is None else list(methods), "seed": seed}
+            done = folder / "cross_solver_pair.json"
+            if not (done.is_file() and json.loads(done.read_text()) == key):
+                print(f"== fitted on {fit_name} ({train}), tested on {test_name} ({test})",
+                      flush=True)
+                code = evaluate_recovery(folder, train_bank=Path(train), test_bank=Path(test),
+                                         preset_name=preset_name, methods=methods, seed=seed,
+                                         argv=[])
+                if code:
+                    return code
+                done.write_text(json.dumps(key, indent=1))
+            summary = json.loads((folder / "recovery.json").read_text())["summary"]
+            pairs.append({"fit": fit_name, "test": test_name, "folder": folder.name, **key})
+            for method, r in summary.items():
+                rows.append({"fit": fit_name, "test": test_name, "method": method,
+                             "name": r["name"], "mae": r["mae"], "bias": r["bias"],
+                             "r2": r["r2"], "cross": fit_name != test_name,
+                             "meets_bar": bool(r["mae"] <= CROSS_SOLVER_MAE)})
+    with open(out / "cross_solver.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    (out / "cross_solver.json").write_text(json.dumps(
+        {"mae_bar": CROSS_SOLVER_MAE, "pairs": pairs, "rows": rows}, indent=1))
+    print(f"\n{'method':<42}{'fitted on':>12}{'tested on':>12}{'MAE':>7}{'bias':>8}{'R^2':>7}")
+    order = list(dict.fromkeys(r["method"] for r in rows))  # irl recovery's order
+    for r in sorted(rows, key=lambda r: (order.index(r["method"]), not r["cross"], r["fit"])):
+        mark = "" if not r["cross"] else (" meets" if r["meets_bar"] else " misses")
+        print(f"{r['name']:<42}{r['fit']:>12}{r['test']:>12}{r['mae']:>7.3f}{r['bias']:>+8.3f}"
+              f"{r['r2']:>7.3f}{mark}")
+    print(f"\ncross-solver bar: MAE <= {CROSS_SOLVER_MAE} (rows marked meets / misses); "
+          f"wrote cross_solver.json, cross_solver.csv in {out}")
     return 0

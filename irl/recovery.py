@@ -159,7 +159,8 @@ class RecoveryResult:
         return np.unique(self.test_omega)
 
     def summary(self) -> dict[str, dict]:
-        """Per method: R^2, bias, RMSE, mean interval width, coverages (test and held-out)."""
+        """Per method: R^2, bias, MAE, RMSE, mean interval width, coverages (test and
+        held-out)."""
         t = self.test_omega
         out = {}
         for m, e in self.estimates.items():
@@ -167,9 +168,10 @@ class RecoveryResult:
             spread = np.sum((t - t.mean()) ** 2)  # zero for one subject: R^2 undefined
             r2 = 1 - np.sum(err**2) / spread if spread > 0 else float("nan")
             row = {"name": METHODS[m], "r2": float(r2),
-                   "bias": float(err.mean()), "rmse": float(np.sqrt(np.mean(err**2))),
-                   "mean_width90": float("nan"), "test_coverage90": float("nan"),
-                   "coverage50": float("nan"), "coverage90": float("nan")}
+                   "bias": float(err.mean()), "mae": float(np.mean(np.abs(err))),
+                   "rmse": float(np.sqrt(np.mean(err**2))), "mean_width90": float("nan"),
+                   "test_coverage90": float("nan"), "coverage50": float("nan"),
+                   "coverage90": float("nan")}
             if "lo" in e:
                 row["mean_width90"] = float(np.mean(e["hi"] - e["lo"]))
                 row["test_coverage90"] = float(np.mean((t >= e["lo"]) & (t <= e["hi"])))
@@ -355,14 +357,15 @@ def summary_table(result: RecoveryResult) -> str:
     lines += [f"training simulations: {result.n_fit} fitted, {calibrated}; test: "
               f"{result.test_omega.size} at omegas "
               + ", ".join(f"{w:g}" for w in result.omegas), "",
-              f"{'method':<26}{'R^2':>7}{'bias':>8}{'RMSE':>7}{'width90':>9}{'cov50':>7}"
+              f"{'method':<26}{'R^2':>7}{'bias':>8}{'MAE':>7}{'RMSE':>7}{'width90':>9}{'cov50':>7}"
               f"{'cov90':>7}{'test cov90':>11}"]
 
     def f(v, spec):
         return "-" if v is None or np.isnan(v) else format(v, spec)
 
     for r in result.summary().values():
-        lines.append(f"{r['name']:<26}{f(r['r2'], '.3f'):>7}{r['bias']:>+8.3f}{r['rmse']:>7.3f}"
+        lines.append(f"{r['name']:<26}{f(r['r2'], '.3f'):>7}{r['bias']:>+8.3f}{r['mae']:>7.3f}"
+                     f"{r['rmse']:>7.3f}"
                      f"{f(r['mean_width90'], '.3f'):>9}{f(r['coverage50'], '.3f'):>7}"
                      f"{f(r['coverage90'], '.3f'):>7}{f(r['test_coverage90'], '.3f'):>11}")
     lines.append("")

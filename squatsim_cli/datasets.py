@@ -61,6 +61,10 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
     parser.add_argument("--log-std-init", type=float, default=None,
                         help="the policy's initial log standard deviation (default: the "
                              "preset's, -1)")
+    parser.add_argument("--log-std-final", type=float, default=None,
+                        help="cap the policy's log standard deviation on a line from its "
+                             "initial value down to this at the end of training (default: no "
+                             "cap, PPO's learned value)")
     options.add_workers(parser, None)
     options.add_backend(parser)
     options.add_seed(parser)
@@ -75,7 +79,7 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
             steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
             show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius,
             task=args.task, action_mean=args.action_mean, use_sde=args.sde,
-            log_std_init=args.log_std_init)
+            log_std_init=args.log_std_init, log_std_final=args.log_std_final)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -213,13 +217,19 @@ BANK = """\
 Simulate a bank of (omega, trajectory) pairs from omega-conditioned policies.
 
 The policies take their mean actions unless --stochastic (the sampled actions PPO learned, as
-the templates' evaluation uses; the default before issue 28).
+the templates' evaluation uses; the default before issue 28). With --observations N each rise
+is observed N times as a lab records it (--rate Hz, --noise-mm of marker noise), as squatsim
+optimal bank observes the reference's rises, so that banks of the two solvers compare; without
+it the simulator's own path is stored once.
 Examples:
   # 2000 rollouts with omega drawn uniformly from [0, 1] (training data for posteriors)
   squatsim ppo bank --templates runs/cond --prior 2000 --stochastic --out runs/banks/train.npz
   # 40 rollouts at each off-grid omega (a parameter-recovery test set)
   squatsim ppo bank --templates runs/cond --omegas 0.05,0.15,0.25 --per-omega 40 \\
       --stochastic --out runs/banks/test.npz
+  # the noisy body's rises observed like the reference's bank (data/bank-noisy)
+  squatsim ppo bank --templates runs/cond --prior 200 --observations 10 --seed 1 \\
+      --out runs/banks/ppo-200-obs10.npz
 """
 
 
@@ -233,8 +243,19 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     p.add_argument("--per-omega", type=int, default=20, help="rollouts per --omegas value")
     options.add_seed(p, what="omega draws, starts and action noise")
     options.add_stochastic(p, what="sample the policies' actions")
+    p.add_argument("--observations", type=int, default=0,
+                   help="observations of each rise, each with its own marker noise (rows of "
+                        "one group); 0: the simulator's own path, once (default)")
+    p.add_argument("--rate", type=float, default=100.0,
+                   help="with --observations: sampling rate (Hz)")
+    options.add_noise_mm(p, 2.0, what="with --observations: marker noise")
     options.add_out(p, required=True, what="bank file (.npz; meta in .npz.json)")
     a = p.parse_args(argv)
+    if a.observations < 0:
+        p.error(f"--observations: must be >= 0, got {a.observations}")
+    if a.observations and not (a.rate > 0 and a.noise_mm >= 0):
+        p.error(f"--rate / --noise-mm: need a rate > 0 and a noise >= 0, got {a.rate}, "
+                f"{a.noise_mm}")
     import numpy as np
 
     from squatsim.ppo.bank import simulate_bank
@@ -264,15 +285,20 @@ def bank(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
             return 2
         omegas = np.repeat(values, a.per_omega)
     try:
-        result = simulate_bank(a.templates, omegas, seed=a.seed, deterministic=not a.stochastic)
+        observed = {"observation": (a.rate, a.noise_mm / 1000),
+                    "observations": a.observations} if a.observations else {}
+        result = simulate_bank(a.templates, omegas, seed=a.seed, deterministic=not a.stochastic,
+                               **observed)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     result.meta["prior"] = "uniform(0, 1)" if a.prior is not None else f"grid {a.omegas}"
     path = result.save(a.out)
     c = result.meta["counts"]
-    print(f"wrote {path}: {len(result)} trajectories ({c['success']} of {c['episodes']} rollouts "
-          f"succeeded, {c['usable']} usable)")
+    per = (f" ({a.observations} observation{'s' if a.observations > 1 else ''} a rise)"
+           if a.observations else "")
+    print(f"wrote {path}: {len(result)} trajectories{per} ({c['success']} of {c['episodes']} "
+          f"rollouts succeeded, {c['usable']} usable)")
     return 0
 
 

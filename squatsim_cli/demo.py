@@ -15,6 +15,9 @@ CACHED_SUBJECTS = data_path("demo-subjects")
 CACHED_BANKS = default_banks()
 #: the draws of each of DEFAULT_BANKS, as data/bank-noisy/README.md made them
 FRESH_BANK_DRAWS = (["--n", "200", "--seed", "1"], ["--n", "40", "--at", "0,1", "--seed", "3"])
+#: the same draws for the PPO policies' banks (squatsim ppo bank)
+PPO_BANK_DRAWS = (["--prior", "200", "--seed", "1"],
+                  ["--omegas", "0,1", "--per-omega", "20", "--seed", "3"])
 
 DEMO = """\
 The main job on small defaults: the whole chain from templates to omega estimates.
@@ -23,8 +26,9 @@ The main job on small defaults: the whole chain from templates to omega estimate
    (squatsim/SquatToStand-v2's motor noise, docs/deviations.md S21-S22) at omega 0, 0.1, ..., 1,
    20 standing rises each, each its own noise draw (or --templates DIR, or --fresh to solve the
    reference and make them, the subjects and the banks now, about 35 min on 2 cores; --fresh
-   --ppo trains the quick PPO preset instead, about 30 min on 2 cores, which does not yet learn
-   the well-posed task);
+   --ppo trains PPO instead: two omega-conditioned policies on the noisy body, 3M steps each,
+   about 15-25 min on 2 cores, whose rises make the templates, play the subjects and fill the
+   banks);
 2. IRL-TM and IRL-DANN on them (quick preset), with figures and metrics.json;
 3. omega estimates for the demo subjects (data/demo-subjects: simulated people at known omegas,
    each the noisy reference for its own body, executed with its own noise, 100 Hz, measurement
@@ -75,12 +79,15 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
                 return code
             banks.append(folder / Path(name).name)
     elif fresh:
+        from squatsim.ppo.presets import NOISY_RECIPE
         from squatsim.ppo.templates import OptionError, generate_templates
         from squatsim.studies.subjects import simulate_subjects
+        from squatsim_cli.datasets import bank
 
         templates = templates or out / "templates"
         try:
-            summary = generate_templates(templates, preset="quick", workers=workers, seed=seed)
+            summary = generate_templates(templates, preset="quick", workers=workers, seed=seed,
+                                         **NOISY_RECIPE)
         except OptionError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
@@ -89,7 +96,15 @@ def run_demo(out: Path, *, templates: Path | None = None, subjects: Path | None 
             return 1
         subjects = subjects or out / "subjects"
         simulate_subjects(templates, subjects, seed=seed)
-    if not fresh or ppo:
+        banks = []
+        for name, draws in zip(DEFAULT_BANKS, PPO_BANK_DRAWS, strict=True):
+            path = out / "banks" / Path(name).name
+            code = bank(["--templates", str(templates), *draws, "--observations", "10",
+                         "--out", str(path)])
+            if code:
+                return code
+            banks.append(path)
+    if not fresh:
         banks = CACHED_BANKS if templates is None else None
     templates = Path(templates or CACHED_TEMPLATES)
     subjects = Path(subjects or CACHED_SUBJECTS)
@@ -118,8 +133,8 @@ def main(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--fresh", action="store_true",
                         help="solve the templates and simulate the subjects now")
     parser.add_argument("--ppo", action="store_true",
-                        help="with --fresh: train quick-preset PPO templates instead and let "
-                             "their policies play the subjects")
+                        help="with --fresh: train PPO on the noisy body instead and let its "
+                             "policies make the templates, the subjects and the banks")
     options.add_workers(parser, 2)
     options.add_seed(parser)
     args = parser.parse_args(argv)

@@ -119,3 +119,43 @@ def recovery(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         methods=[m.strip() for m in a.methods.split(",") if m.strip()],
         calibration_folds=a.calibration_folds, holdout=a.holdout, seed=a.seed,
         n_train=a.n_train, test_omegas=a.test_omegas, n_per_omega=a.n_per_omega, argv=argv)
+
+
+CROSS_SOLVER = """\
+Recovery across solvers: are the estimators fitted to one solver's quirks?
+
+Every method of irl recovery is fitted on each solver's training bank and tested on every
+solver's test bank (the same solver's pair is the baseline). The bar is an MAE <= 0.1 on the
+other solver's rises. Each pair goes to OUT/fit-A_test-B (reused on a re-run); the table to
+OUT/cross_solver.json and .csv.
+
+Example: squatsim irl cross-solver \\
+             --solver reference data/bank-noisy/uniform-200-obs10.npz \\
+                 results/noisy-bank-grid/test/bank-48.npz \\
+             --solver ppo runs/banks/ppo-200-obs10.npz runs/banks/ppo-48.npz --out runs/cross
+"""
+
+
+def cross_solver(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
+    """``squatsim irl cross-solver`` (``scripts/cross_solver.py``)."""
+    p = options.parser(prog, CROSS_SOLVER)
+    p.add_argument("--solver", nargs=3, action="append", required=True,
+                   metavar=("NAME", "TRAIN_BANK", "TEST_BANK"),
+                   help="a solver's name, its training bank and its test bank (twice or more)")
+    options.add_out(p, required=True)
+    options.add_preset(p, "quick", names=RECOVERY_PRESETS, what="irl recovery's budgets")
+    p.add_argument("--methods", default=DEFAULT_METHODS, help="as irl recovery's")
+    options.add_seed(p)
+    a = p.parse_args(argv)
+    names = [name for name, _, _ in a.solver]
+    if len(names) < 2 or len(set(names)) != len(names):
+        p.error("--solver: give two or more, with different names")
+    for name, *banks in a.solver:
+        for bank in banks:
+            if not Path(bank).is_file():
+                p.error(f"--solver {name}: {bank}: no such bank file")
+    from irl.evaluate import evaluate_cross_solver
+
+    return evaluate_cross_solver(
+        a.out, [(n, Path(tr), Path(te)) for n, tr, te in a.solver], preset_name=a.preset,
+        methods=[m.strip() for m in a.methods.split(",") if m.strip()], seed=a.seed)

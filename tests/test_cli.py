@@ -358,11 +358,26 @@ def test_irl_human_defaults_to_the_shipped_templates(tmp_path, monkeypatch):
     assert seen["bank"] is None  # templates of one's own: their rises stand in for a bank
 
 
+def _fake_demo_estimates(tmp_path, monkeypatch):
+    """The demo's estimation steps faked (what ``evaluate_human`` is given lands in ``seen``),
+    and the subject file the faked simulation would have written: ``(out, seen)``."""
+    import irl.evaluate
+
+    seen = {}
+    monkeypatch.setattr(irl.evaluate, "evaluate_irl", lambda templates, *a, **kw: 0)
+    monkeypatch.setattr(irl.evaluate, "evaluate_human",
+                        lambda csvs, templates, out, **kw: seen.update(kw, templates=templates)
+                        or 0)
+    out = tmp_path / "demo"
+    (out / "subjects").mkdir(parents=True)
+    (out / "subjects" / "subject01.csv").write_text("subject,trial,time,com_x,com_y\n")
+    return out, seen
+
+
 def test_a_fresh_demo_makes_the_reference_templates_subjects_and_banks_it_then_uses(
         tmp_path, monkeypatch):
     """``squatsim demo --fresh``: the grid reference, then templates, subjects and the two banks
     from it (as data/bank-noisy was made), and the estimates on those, not on the shipped data."""
-    import irl.evaluate
     import squatsim.optimal.noisy_reference as noisy_reference
     import squatsim.optimal.noisy_templates as noisy_templates
     import squatsim.studies.subjects as subjects
@@ -377,14 +392,7 @@ def test_a_fresh_demo_makes_the_reference_templates_subjects_and_banks_it_then_u
     monkeypatch.setattr(subjects, "simulate_noisy_subjects",
                         lambda out, ref, seed: made.append(("subjects", out, ref)))
     monkeypatch.setattr(optimal_cli, "bank", lambda argv: made.append(("bank", argv)) or 0)
-    seen = {}
-    monkeypatch.setattr(irl.evaluate, "evaluate_irl", lambda templates, *a, **kw: 0)
-    monkeypatch.setattr(irl.evaluate, "evaluate_human",
-                        lambda csvs, templates, out, **kw: seen.update(kw, templates=templates)
-                        or 0)
-    out = tmp_path / "demo"
-    (out / "subjects").mkdir(parents=True)  # the subjects the fake wrote
-    (out / "subjects" / "subject01.csv").write_text("subject,trial,time,com_x,com_y\n")
+    out, seen = _fake_demo_estimates(tmp_path, monkeypatch)
     assert run_demo(out, fresh=True, workers=2) == 0
     ref = out / "reference"
     assert made[:3] == [("reference", ref, 11), ("templates", out / "templates", ref),
@@ -397,3 +405,35 @@ def test_a_fresh_demo_makes_the_reference_templates_subjects_and_banks_it_then_u
     assert seen["templates"] == out / "templates"
     assert seen["bank"] == [out / "banks" / "uniform-200-obs10" / "uniform-200-obs10.npz",
                             out / "banks" / "endpoints-40-obs10" / "endpoints-40-obs10.npz"]
+
+
+def test_a_fresh_ppo_demo_trains_the_noisy_recipe_and_uses_its_own_subjects_and_banks(
+        tmp_path, monkeypatch):
+    """``squatsim demo --fresh --ppo``: PPO templates by the noisy-body recipe, subjects played
+    by their policies, and the two banks of their rises observed like the lab, in the estimates."""
+    import squatsim.ppo.templates as templates_mod
+    import squatsim.studies.subjects as subjects
+    import squatsim_cli.datasets as datasets_cli
+    from squatsim.ppo.presets import NOISY_RECIPE
+    from squatsim_cli.demo import run_demo
+
+    made = []
+    monkeypatch.setattr(templates_mod, "generate_templates", lambda out, **kw: made.append(
+        ("templates", out, kw)) or {"failed": [], "interrupted": False})
+    monkeypatch.setattr(subjects, "simulate_subjects",
+                        lambda templates, out, seed: made.append(("subjects", templates, out)))
+    monkeypatch.setattr(datasets_cli, "bank", lambda argv: made.append(("bank", argv)) or 0)
+    out, seen = _fake_demo_estimates(tmp_path, monkeypatch)
+    assert run_demo(out, fresh=True, ppo=True, workers=2) == 0
+    kind, root, kw = made[0]
+    assert (kind, root) == ("templates", out / "templates")
+    assert {k: kw[k] for k in NOISY_RECIPE} == NOISY_RECIPE and kw["task"] == "noisy"
+    assert made[1] == ("subjects", out / "templates", out / "subjects")
+    argvs = [argv for kind, argv in made[2:]]
+    assert all(a[a.index("--templates") + 1] == str(out / "templates") and
+               a[a.index("--observations") + 1] == "10" for a in argvs)
+    assert argvs[0][argvs[0].index("--prior") + 1] == "200"
+    assert argvs[1][argvs[1].index("--omegas") + 1] == "0,1"
+    assert seen["templates"] == out / "templates"
+    assert seen["bank"] == [out / "banks" / "uniform-200-obs10.npz",
+                            out / "banks" / "endpoints-40-obs10.npz"]

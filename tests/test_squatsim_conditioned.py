@@ -91,12 +91,29 @@ def test_one_conditioned_policy_stands_up_at_both_ends_and_fills_a_bank(tmp_path
     assert set(bank.omega) <= set(omegas) and bank.X.shape == (len(bank), 60)
     assert set(bank.meta["policy_trial"]) == {1} and len(set(bank.group)) == len(bank)
     assert bank.meta["counts"]["episodes"] == len(omegas)
+    # observed like the lab: the same rises (the observation has its own random stream), each
+    # three times with 2 mm of noise, the rows of one rise one group
+    seen = simulate_bank(root, omegas, seed=3, observation=(100.0, 0.002), observations=3)
+    assert seen.meta["counts"]["success"] == bank.meta["counts"]["success"]
+    assert len(seen) == 3 * len(bank) and len(set(seen.group)) == len(bank)
+    assert seen.meta["observation"] == {"rate_hz": 100.0, "noise_m": 0.002, "seed": 3,
+                                        "per_rise": 3}
+    own = np.searchsorted(np.unique(seen.group), seen.group)  # each row's rise in ``bank``
+    for k in range(len(bank)):
+        rows = own == k
+        assert np.ptp(seen.omega[rows]) == 0 and seen.omega[rows][0] == bank.omega[k]
+        assert np.ptp(seen.X[rows], axis=0).max() > 0  # each observation its own noise
+    # an observation times its own rise (the median: where a rise creeps through its last
+    # per cent, the noise can move the end by tenths of a second)
+    assert np.median(np.abs(seen.duration - bank.duration[own])) < 0.02
     code, _, err = run_script("make_bank.py", "--templates", str(root), "--omegas",
-                              "0.25,0.75", "--per-omega", "6", "--stochastic", "--out",
+                              "0.25,0.75", "--per-omega", "6", "--stochastic",
+                              "--observations", "2", "--out",
                               str(tmp_path / "bank.npz"))  # the script, in process
     assert code == 0, err
     saved = load_bank(tmp_path / "bank.npz")
-    assert set(saved.omega) <= {0.25, 0.75} and len(saved) >= 8
+    assert set(saved.omega) <= {0.25, 0.75} and len(saved) >= 16
+    assert saved.meta["observation"]["per_rise"] == 2 and len(saved) == 2 * len(set(saved.group))
 
 
 def test_a_bank_needs_conditioned_templates(tmp_path):
@@ -104,6 +121,10 @@ def test_a_bank_needs_conditioned_templates(tmp_path):
     prepare_dataset(out, (0.5,), 1, SolverConfig(total_steps=10), 0)
     with pytest.raises(ValueError, match="field solver_kind: need 'conditioned'"):
         simulate_bank(out, np.array([0.5]))
+    with pytest.raises(ValueError, match="more than one needs an observation"):
+        simulate_bank(out, np.array([0.5]), observations=3)
+    with pytest.raises(ValueError, match="need a rate > 0 Hz"):
+        simulate_bank(out, np.array([0.5]), observation=(0.0, 0.002))
 
 
 @pytest.mark.slow

@@ -156,3 +156,20 @@ def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
         judge_against_reference({0.55: tmp_path / "policy.zip"}, grid_path)
     assert judge_command(["--policy", "0.5", "--reference", str(grid_path),
                           "--out", str(tmp_path / "j.json")]) == 2
+
+
+def test_the_exploration_noise_cap_falls_to_its_final_value_and_is_recorded():
+    """``log_std_final``: PPO's log-std is capped on a line from its initial value down to the
+    final one; at the last rollout every component is at most the final value (PPO alone keeps
+    it near the initial one over so few updates)."""
+    free = _model(SolverConfig(log_std_init=-1.0), steps=256)
+    capped = _model(SolverConfig(log_std_init=-1.0, log_std_final=-3.0), steps=256)
+    assert free.policy.log_std.detach().numpy().min() > -1.5
+    assert capped.policy.log_std.detach().numpy().max() <= -3.0 + 1e-6
+    record = SolverConfig(log_std_final=-3.0).to_dict()
+    assert record["log_std_final"] == -3.0 and "log_std_final" not in SolverConfig().to_dict()
+    assert SolverConfig.from_dict(record) == SolverConfig(log_std_final=-3.0)
+    with pytest.raises(ValueError, match="log_std_final must be in"):
+        SolverConfig(log_std_init=-2.0, log_std_final=-1.0)
+    with pytest.raises(ValueError, match="without use_sde"):
+        SolverConfig(log_std_final=-3.0, use_sde=True)

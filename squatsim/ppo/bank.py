@@ -13,7 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from comtraj import SEEDING, SimulationBank, TrajectoryError, resample_x_of_y, rise_duration
+from comtraj import (
+    RISE_END,
+    RISE_ONSET,
+    SEEDING,
+    SimulationBank,
+    TrajectoryError,
+    observe,
+    resample_x_of_y,
+    rise_duration,
+)
 from squatsim.ppo.solver import SolverConfig, conditioned_env_kwargs, evaluate_policy
 from squatsim.seeds import derived_seed
 
@@ -44,6 +53,9 @@ def simulate_bank(
     n_points: int = 60,
     chunk: int = 256,
     seeding: str = SEEDING,
+    observation: tuple[float, float] | None = None,
+    observations: int = 1,
+    rise_window: tuple[float, float] = (RISE_ONSET, RISE_END),
 ) -> SimulationBank:
     """Roll out every conditioned policy of ``templates`` once per omega in ``omegas``.
 
@@ -58,11 +70,21 @@ def simulate_bank(
     from stable_baselines3 import PPO
 
     omegas = np.asarray(omegas, dtype=float)
+    if not (isinstance(observations, int) and observations >= 1):
+        raise ValueError(f"observations: need a whole number >= 1, got {observations!r}")
+    if observations > 1 and observation is None:
+        raise ValueError("observations: more than one needs an observation (rate, noise)")
+    if observation is not None and not (observation[0] > 0 and observation[1] >= 0):
+        raise ValueError(f"observation: need a rate > 0 Hz and a noise >= 0 m, got {observation}")
+    low, high = rise_window
+    if not 0.0 <= low < high <= 1.0:
+        raise ValueError(f"rise window: need 0 <= onset < end <= 1, got {low}, {high}")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
     if omegas.ndim != 1 or not len(omegas) or not np.all((omegas >= 0) & (omegas <= 1)):
         raise ValueError("omegas: need a non-empty 1-D array in [0, 1]")
     paths, solver = conditioned_policies(templates)
     env_kwargs = conditioned_env_kwargs(solver)
-    keep_w, keep_x, keep_g, keep_d = [], [], [], []
+    keep_w, keep_x, keep_t, keep_g, keep_d = [], [], [], [], []
     counts = {"episodes": 0, "success": 0, "usable": 0}
     for k, path in enumerate(paths):
         trial = int(path.parent.name.split("_")[1])
@@ -78,23 +100,42 @@ def simulate_bank(
                 if not ep.success:
                     continue
                 counts["success"] += 1
-                try:
-                    x = resample_x_of_y(ep.trajectory(), n_points)
-                    d = rise_duration(ep.time, ep.com_x, ep.com_y)
-                except TrajectoryError:
-                    continue
-                counts["usable"] += 1
-                keep_x.append(x)
-                keep_w.append(wi)
-                keep_g.append(trial)
-                keep_d.append(d)
+                rise = counts["episodes"] - 1
+                for t, cx, cy in _observed(ep, observation, observations, rng):
+                    try:
+                        x = resample_x_of_y((cx, cy), n_points)
+                        d = rise_duration(t, cx, cy, low, high)
+                    except TrajectoryError:
+                        continue
+                    counts["usable"] += 1
+                    keep_x.append(x)
+                    keep_w.append(wi)
+                    keep_t.append(trial)
+                    keep_g.append(rise)
+                    keep_d.append(d)
     if not keep_w:
         raise ValueError(f"{templates}: no successful episode to put in the bank")
     meta = {"source": "squatsim conditioned policies", "templates": str(templates),
             "policies": [str(p) for p in paths], "seed": seed, "seeding": seeding,
             "deterministic": deterministic, "solver": solver.to_dict(), "counts": counts,
-            "synthetic": False}
-    meta["policy_trial"] = [int(g) for g in keep_g]
+            "synthetic": False, "rise_window": [low, high]}
+    if observation is not None:
+        meta["observation"] = {"rate_hz": observation[0], "noise_m": observation[1],
+                               "seed": seed, "per_rise": observations}
+    meta["policy_trial"] = [int(t) for t in keep_t]
     return SimulationBank(omega=np.array(keep_w), X=np.array(keep_x),
-                          group=np.arange(len(keep_w), dtype=np.int64), meta=meta,
+                          group=np.array(keep_g, dtype=np.int64), meta=meta,
                           duration=np.array(keep_d))
+
+
+def _observed(episode, observation: tuple[float, float] | None, observations: int,
+              rng: np.random.Generator):
+    """``(time, com_x, com_y)`` of each observation of one rise: the simulator's own path, or
+    ``observations`` lab-like recordings of it."""
+    if observation is None:
+        yield episode.time, episode.com_x, episode.com_y
+        return
+    com = np.column_stack([episode.com_x, episode.com_y])
+    for _ in range(observations):
+        t, c = observe(np.asarray(episode.time), com, observation[0], observation[1], rng)
+        yield t, c[:, 0], c[:, 1]

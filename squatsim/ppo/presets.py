@@ -40,6 +40,14 @@ PRESETS: dict[str, Preset] = {
 }
 
 
+#: what PPO needs to stand up on the noisy body (docs/results.md, "PPO on the noisy body"): one
+#: omega-conditioned policy per trial, 3M steps from an initial log-std of -2, the noisy task;
+#: ``generate_templates(root, preset=..., **NOISY_RECIPE)``, or the same as ``squatsim ppo
+#: templates`` options (``--solver conditioned --task noisy --steps 3000000 --log-std-init -2``)
+NOISY_RECIPE = {"solver": "conditioned", "task": "noisy", "steps": 3_000_000,
+                "log_std_init": -2.0}
+
+
 class OptionError(ValueError):
     """A bad command-line option, found before any work starts."""
 
@@ -71,7 +79,7 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
                steps: int | None, solver_kind: str = "per-omega",
                pool_radius: float | None = None, task: str | None = None,
                action_mean: str | None = None, use_sde: bool | None = None,
-               log_std_init: float | None = None
+               log_std_init: float | None = None, log_std_final: float | None = None
                ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
     """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
     policy pool belongs to the per-omega solver only (0 for the conditioned one). ``task`` (a
@@ -103,6 +111,11 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
         if not (np.isfinite(log_std_init) and -10 <= log_std_init <= 2):
             raise OptionError(f"--log-std-init: must be in [-10, 2], got {log_std_init!r}")
         solver = replace(solver, log_std_init=float(log_std_init))
+    if log_std_final is not None:
+        try:
+            solver = replace(solver, log_std_final=float(log_std_final))
+        except ValueError as err:  # SolverConfig's own check
+            raise OptionError(f"--log-std-final: {str(err).removeprefix('solver: ')}") from err
     if solver_kind == "conditioned":
         pool_radius = 0.0
     elif pool_radius is None:

@@ -58,10 +58,14 @@ class SolverConfig:
     #: that holds the current state, :class:`~squatsim.ppo.policy.HoldingTorquePolicy`; R14)
     action_mean: str = "torque"
     use_sde: bool = False  # gSDE (Raffin et al.): state-dependent exploration noise
+    #: a cap on the policy's log-std that falls linearly from ``log_std_init`` to this by the
+    #: end of training (None: PPO's learned log-std alone); the exploration noise is torque noise
+    #: the body does not have, so a policy trained with it is optimal for a noisier body
+    log_std_final: float | None = None
 
     #: the fields added after records were first written, left out of a record at their defaults
     #: so that runs recorded before them resume
-    _LATER_FIELDS = ("action_mean", "use_sde")
+    _LATER_FIELDS = ("action_mean", "use_sde", "log_std_final")
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.n_steps < 1:
@@ -71,6 +75,10 @@ class SolverConfig:
                              f"{self.curriculum_start}")
         if "omega" in self.env_kwargs:
             raise ValueError("solver: pass omega to train_policy, not in env_kwargs")
+        if self.log_std_final is not None and (self.use_sde or not (
+                -10 <= self.log_std_final <= self.log_std_init)):
+            raise ValueError(f"solver: log_std_final must be in [-10, log_std_init] and without "
+                             f"use_sde, got {self.log_std_final}")
         if self.action_mean not in ACTION_MEANS:
             raise ValueError(f"solver: action_mean must be one of {', '.join(ACTION_MEANS)}, "
                              f"got {self.action_mean!r}")
@@ -262,6 +270,21 @@ def _train_ppo(
                               "success_rate": rate, "start_depth": curriculum.depth})
                 curriculum.update(rate)
             self.finished = []
+
+        def _on_rollout_start(self) -> None:
+            self._cap_log_std()
+
+        def _on_training_end(self) -> None:
+            self._cap_log_std()
+
+        def _cap_log_std(self) -> None:
+            """The exploration noise's cap (``log_std_final``) where training has got to: each
+            rollout is sampled, and the trained policy left, under it."""
+            if config.log_std_final is not None:
+                done = min(1.0, self.num_timesteps / config.total_steps)
+                cap = config.log_std_init + done * (config.log_std_final - config.log_std_init)
+                with torch.no_grad():
+                    self.model.policy.log_std.clamp_(max=cap)
             if progress is not None:
                 progress(self.num_timesteps, config.total_steps)
 

@@ -139,6 +139,7 @@ def generate_templates(
     action_mean: str | None = None,
     use_sde: bool | None = None,
     log_std_init: float | None = None,
+    log_std_final: float | None = None,
 ) -> dict:
     """Run every unfinished unit; returns a summary. Options are checked before any work.
 
@@ -146,7 +147,7 @@ def generate_templates(
     (one omega-conditioned training per trial, evaluated at every omega). ``pool_radius``
     (per-omega only; default the preset's) sets the policy pool; 0 turns it off. ``task``
     names the task trained in (:data:`squatsim.physics.task.TASKS`; ``None``: the env's defaults);
-    ``action_mean``, ``use_sde`` and ``log_std_init`` override the preset's
+    ``action_mean``, ``use_sde``, ``log_std_init`` and ``log_std_final`` override the preset's
     :class:`SolverConfig` fields.
     """
     from tqdm import tqdm
@@ -157,7 +158,8 @@ def generate_templates(
     solver_kind = solver
     omegas, trials, solver_cfg, pool_radius = run_config(preset, omegas, trials, steps,
                                                          solver_kind, pool_radius, task,
-                                                         action_mean, use_sde, log_std_init)
+                                                         action_mean, use_sde, log_std_init,
+                                                         log_std_final)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
     seeding = prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)
