@@ -122,7 +122,7 @@ def recovery(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
 
 
 CROSS_SOLVER = """\
-Recovery across solvers: are the estimators fitted to one solver's quirks?
+Recovery across solvers: fitted on one solver's bank, tested on another's.
 
 Every method of irl recovery is fitted on each solver's training bank and tested on every
 solver's test bank (the same solver's pair is the baseline). The bar is an MAE <= 0.1 on the
