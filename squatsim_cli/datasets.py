@@ -128,18 +128,21 @@ def analyse(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     except (DatasetError, ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{'omega':>6} {'trials':>6} {'success':>8} {'area':>16} {'total torque (N m s)':>24}")
+    print(f"{'omega':>6} {'trials':>6} {'success':>8} {'area':>16} {'total torque (N m s)':>24}"
+          f" {'rise (s)':>14}")
     for s in result["summary"]:
         print(f"{s.omega:6.2f} {s.n_trials:6d} {s.success_rate:8.2f} "
               f"{s.area_mean:9.4f} ± {s.area_sem:<6.4f} "
-              f"{s.torque_mean:14.1f} ± {s.torque_sem:<8.1f}")
+              f"{s.torque_mean:14.1f} ± {s.torque_sem:<8.1f} "
+              f"{s.duration_mean:6.2f} ± {s.duration_sem:<5.2f}")
     rho = result["spearman"]
-    if any(v != v for v in rho.values()):  # NaN: fewer than 3 omegas
+    if rho["area"] != rho["area"] or rho["total_torque"] != rho["total_torque"]:  # < 3 omegas
         verdict = "cannot be checked (needs 3 or more omegas)"
     else:
         verdict = "holds" if result["passes"] else "does NOT hold"
     print(f"Spearman(area, omega) = {rho['area']:.3f}; Spearman(total torque, omega) = "
-          f"{rho['total_torque']:.3f}; validation (both <= {SPEARMAN_BAR}) {verdict}")
+          f"{rho['total_torque']:.3f}; validation (both <= {SPEARMAN_BAR}) {verdict}; "
+          f"Spearman(rise duration, omega) = {rho['duration']:.3f}")
     if result["neighbour_policies"]:
         print(f"policy pool: {result['neighbour_policies']} of {result['units']} units use the "
               f"policy of a neighbouring omega, which earned more of their own reward "

@@ -109,6 +109,10 @@ def test_analysis_figures_csv_and_spearman_validation(tmp_path, trend, passes, t
     s0 = result["summary"][0]
     assert s0.n_trials == 2 and s0.area_sem >= 0
     assert s0.torque_mean == pytest.approx(3 * abs(100 + trend * 200) * 49 * 0.02, rel=0.1)
+    # the rise is timed as recorded data are: the height's 5-95 % of a linear 0.98 s rise, the
+    # onset a little earlier where the lean moves the COM first
+    assert all(0.5 < s.duration_mean < 0.95 for s in result["summary"])
+    assert "duration" in rho
 
 
 def test_close_omegas_get_their_own_policy_folder_and_seed():

@@ -1,8 +1,10 @@
 """Analysis of a template dataset (thesis 5.6, 5.9.1): Figures 12 and 13 and their validation.
 
 Per unit (omega, trial), over its top-k episodes: the normalised trajectory area (signed area
-between the vertical axis and the normalised COM path, forward positive) and the total torque
-(sum over joints of the time integral of |torque|, N m s). Figure 13 shows both normalised by
+between the vertical axis and the normalised COM path, forward positive), the total torque
+(sum over joints of the time integral of |torque|, N m s) and the rise duration
+(:func:`comtraj.rise_duration`, s; beyond the thesis, the timing that carries omega in the
+noisy task). Figure 13 shows both normalised by
 their maximum over omegas, as mean and SEM over trials. The thesis's validation: both decrease
 with omega (Spearman correlation of the per-omega means with omega <= -0.8 for each).
 """
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from comtraj import TemplateDataset, area, load_dataset
+from comtraj import TemplateDataset, TrajectoryError, area, load_dataset, rise_duration
 from comtraj.preprocess import height_grid
 from plumbing.files import write_rows
 
@@ -24,7 +26,7 @@ SPEARMAN_BAR = -0.8
 
 @dataclass(frozen=True)
 class OmegaSummary:
-    """Per-omega mean and SEM over trials of the area and total torque."""
+    """Per-omega mean and SEM over trials of the area, the total torque and the rise duration."""
 
     omega: float
     n_trials: int
@@ -33,6 +35,8 @@ class OmegaSummary:
     torque_mean: float
     torque_sem: float
     success_rate: float
+    duration_mean: float = float("nan")
+    duration_sem: float = float("nan")
 
 
 def unit_metrics(dataset: TemplateDataset) -> list[dict]:
@@ -44,8 +48,8 @@ def unit_metrics(dataset: TemplateDataset) -> list[dict]:
         source = float(unit.metadata.get("selection", {}).get("policy_omega", unit.omega))
         if unit.mean is None:
             rows.append({"omega": unit.omega, "trial": unit.trial, "area": float("nan"),
-                         "total_torque": float("nan"), "success_rate": unit.success_rate,
-                         "n_top": 0, "policy_omega": source})
+                         "total_torque": float("nan"), "duration": float("nan"),
+                         "success_rate": unit.success_rate, "n_top": 0, "policy_omega": source})
             continue
         top = unit.processed()["topk_index"]
         episodes = unit.episodes()
@@ -54,9 +58,21 @@ def unit_metrics(dataset: TemplateDataset) -> list[dict]:
         rows.append({"omega": unit.omega, "trial": unit.trial,
                      "area": float(np.mean(area(unit.top_k_trajectories))),
                      "total_torque": float(np.mean(torque)),
+                     "duration": _mean_duration([episodes[i] for i in top]),
                      "success_rate": unit.success_rate, "n_top": unit.n_top,
                      "policy_omega": source})
     return rows
+
+
+def _mean_duration(episodes) -> float:
+    """Mean rise duration (s) of the episodes whose rise can be timed (NaN if none)."""
+    d = []
+    for e in episodes:
+        try:
+            d.append(rise_duration(e.time, e.com_x, e.com_y))
+        except TrajectoryError:
+            continue
+    return float(np.mean(d)) if d else float("nan")
 
 
 def summarise(rows: list[dict]) -> list[OmegaSummary]:
@@ -70,19 +86,30 @@ def summarise(rows: list[dict]) -> list[OmegaSummary]:
             continue
         a = np.array([r["area"] for r in used])
         t = np.array([r["total_torque"] for r in used])
+        d = np.array([r.get("duration", np.nan) for r in used])
+        d = d[np.isfinite(d)]
         sem = (lambda v: float(stats.sem(v)) if len(v) > 1 else 0.0)  # noqa: E731
         out.append(OmegaSummary(w, len(used), float(a.mean()), sem(a), float(t.mean()), sem(t),
-                                float(np.mean([r["success_rate"] for r in sel]))))
+                                float(np.mean([r["success_rate"] for r in sel])),
+                                float(d.mean()) if d.size else float("nan"),
+                                sem(d) if d.size else float("nan")))
     return out
 
 
 def spearman_trends(summary: list[OmegaSummary]) -> dict[str, float]:
-    """Spearman correlation of per-omega mean area and total torque with omega."""
+    """Spearman correlation of per-omega mean area, total torque and rise duration with omega
+    (NaN for fewer than 3 omegas, or a statistic that does not vary)."""
     w = [s.omega for s in summary]
-    if len(w) < 3:
-        return {"area": float("nan"), "total_torque": float("nan")}
-    return {"area": float(stats.spearmanr(w, [s.area_mean for s in summary])[0]),
-            "total_torque": float(stats.spearmanr(w, [s.torque_mean for s in summary])[0])}
+    values = {"area": [s.area_mean for s in summary],
+              "total_torque": [s.torque_mean for s in summary],
+              "duration": [s.duration_mean for s in summary]}
+    out = {}
+    for name, v in values.items():
+        ok = np.isfinite(v)
+        usable = ok.sum() >= 3 and np.ptp(np.asarray(v)[ok]) > 0
+        out[name] = float(stats.spearmanr(np.asarray(w)[ok], np.asarray(v)[ok])[0]) if usable \
+            else float("nan")
+    return out
 
 
 def analyse(templates: str | Path, out: str | Path) -> dict:
