@@ -30,10 +30,10 @@ def test_the_holding_torque_is_mujocos_bias_force_over_the_limits():
     np.testing.assert_allclose(holding_torque(OTHER_BODY, obs).numpy(), expected, atol=1e-9)
 
 
-def _model(config: SolverConfig, steps: int = 64):
+def _model(config: SolverConfig, steps: int = 64, progress=None):
     config = SolverConfig(**{**config.__dict__, "total_steps": steps, "n_envs": 4, "n_steps": 16,
                              "batch_size": 64, "eval_episodes": 2})
-    model, _ = train_policy(0.5, 0, config)
+    model, _ = train_policy(0.5, 0, config, progress=progress)
     return model
 
 
@@ -163,7 +163,11 @@ def test_the_exploration_noise_cap_falls_to_its_final_value_and_is_recorded():
     final one; at the last rollout every component is at most the final value (PPO alone keeps
     it near the initial one over so few updates)."""
     free = _model(SolverConfig(log_std_init=-1.0), steps=256)
-    capped = _model(SolverConfig(log_std_init=-1.0, log_std_final=-3.0), steps=256)
+    calls = []
+    capped = _model(SolverConfig(log_std_init=-1.0, log_std_final=-3.0), steps=256,
+                    progress=lambda done, total: calls.append((done, total)))
+    # the cap leaves the progress report where it was: once after every rollout of 64 steps
+    assert calls == [(64 * k, 256) for k in range(1, 5)]
     assert free.policy.log_std.detach().numpy().min() > -1.5
     assert capped.policy.log_std.detach().numpy().max() <= -3.0 + 1e-6
     record = SolverConfig(log_std_final=-3.0).to_dict()

@@ -270,6 +270,8 @@ def _train_ppo(
                               "success_rate": rate, "start_depth": curriculum.depth})
                 curriculum.update(rate)
             self.finished = []
+            if progress is not None:
+                progress(self.num_timesteps, config.total_steps)
 
         def _on_rollout_start(self) -> None:
             self._cap_log_std()
@@ -285,8 +287,6 @@ def _train_ppo(
                 cap = config.log_std_init + done * (config.log_std_final - config.log_std_init)
                 with torch.no_grad():
                     self.model.policy.log_std.clamp_(max=cap)
-            if progress is not None:
-                progress(self.num_timesteps, config.total_steps)
 
     torch.manual_seed(seed)
     arch = list(config.net_arch)
