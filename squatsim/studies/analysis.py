@@ -86,7 +86,7 @@ def summarise(rows: list[dict]) -> list[OmegaSummary]:
             continue
         a = np.array([r["area"] for r in used])
         t = np.array([r["total_torque"] for r in used])
-        d = np.array([r.get("duration", np.nan) for r in used])
+        d = np.array([r["duration"] for r in used])
         d = d[np.isfinite(d)]
         sem = (lambda v: float(stats.sem(v)) if len(v) > 1 else 0.0)  # noqa: E731
         out.append(OmegaSummary(w, len(used), float(a.mean()), sem(a), float(t.mean()), sem(t),
