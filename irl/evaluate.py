@@ -49,7 +49,8 @@ def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "quick",
     print(f"{len(data)} trajectories, {data.omegas.size} omegas, preset {preset_name}: "
           f"{cfg.repetitions} repetitions, K in {list(cfg.K_grid)}")
     t0 = time.perf_counter()
-    result = run_study(data, cfg, workers=workers, progress=lambda s: print(s, flush=True))
+    result = run_study(data, cfg, workers=workers, progress=lambda s: print(s, flush=True),
+                       checkpoint=out / "repetitions")
     extra = {"templates": str(templates), "preset": preset_name,
              "study_wall_s": time.perf_counter() - t0,
              "template_manifest_config": ds.manifest.get("config", {}),

@@ -20,10 +20,15 @@ mean test MSE over repetitions ("best K").
 
 from __future__ import annotations
 
+import hashlib
+import json
+import pickle
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -34,6 +39,7 @@ from irl.dann import DANN, DANNConfig
 from irl.data import stratified_split
 from irl.tm import TemplateMatcher, TMConfig
 from plumbing import legacy_seeds
+from plumbing.files import atomic_file, write_json_atomic
 from plumbing.parallel import run_jobs, worker_init
 from plumbing.seeding import SEEDING, SEEDINGS, derived_seed
 
@@ -284,27 +290,64 @@ def _welch(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
             "n_a": int(a.size), "n_b": int(b.size)}
 
 
+def _study_key(X: np.ndarray, omega: np.ndarray, config: StudyConfig) -> dict:
+    """What a saved repetition depends on: the config and a digest of the data."""
+    digest = hashlib.sha256(np.ascontiguousarray(X, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(omega, dtype=np.float64).tobytes())
+    return json.loads(json.dumps({"config": config.to_dict(), "data": digest.hexdigest()}))
+
+
+def _saved_repetitions(folder: Path, key: dict) -> dict[int, dict]:
+    """The repetitions already in ``folder`` for this key (none when the key differs)."""
+    key_file = folder / "key.json"
+    if not (key_file.is_file() and json.loads(key_file.read_text()) == key):
+        return {}
+    reps = {}
+    for f in sorted(folder.glob("rep-*.pkl")):
+        with open(f, "rb") as fh:
+            rep = pickle.load(fh)  # written by this function's caller into its own folder
+        reps[int(rep["rep"])] = rep
+    return reps
+
+
 def run_study(
     data: SimulationBank,
     config: StudyConfig,
     *,
     workers: int = 1,
     progress: Callable[[str], None] | None = None,
+    checkpoint: Path | None = None,
 ) -> StudyResult:
-    """Run all repetitions (in ``workers`` processes, one torch thread each)."""
+    """Run all repetitions (in ``workers`` processes, one torch thread each). With
+    ``checkpoint`` (a folder) each finished repetition is saved there at once, and a re-run with
+    the same data and config runs only the missing ones."""
     X, om = data.X, data.omega
     if np.unique(om).size < 2:
         raise ValueError("the study needs at least two distinct omegas")
     say = progress or (lambda s: None)
-    reps: list[dict] = []
-    jobs = run_jobs(partial(run_repetition, X, om, config), range(config.repetitions),
+    done: dict[int, dict] = {}
+    if checkpoint is not None:
+        checkpoint = Path(checkpoint)
+        key = _study_key(X, om, config)
+        done = _saved_repetitions(checkpoint, key)
+        if not done:
+            shutil.rmtree(checkpoint, ignore_errors=True)
+            checkpoint.mkdir(parents=True)
+            write_json_atomic(checkpoint / "key.json", key)
+        elif len(done) < config.repetitions:
+            say(f"resuming: {len(done)} of {config.repetitions} repetitions in {checkpoint}")
+    todo = [r for r in range(config.repetitions) if r not in done]
+    jobs = run_jobs(partial(run_repetition, X, om, config), todo,
                     workers=workers, initializer=worker_init, in_process=workers <= 1)
     for _, rep in jobs:
         if isinstance(rep, BaseException):
             raise rep
-        reps.append(rep)
-        say(f"repetition {len(reps)}/{config.repetitions} done")
-    reps.sort(key=lambda r: r["rep"])
+        if checkpoint is not None:
+            with atomic_file(checkpoint / f"rep-{rep['rep']:04d}.pkl", "wb") as fh:
+                pickle.dump(rep, fh)
+        done[int(rep["rep"])] = rep
+        say(f"repetition {len(done)}/{config.repetitions} done")
+    reps = [done[r] for r in range(config.repetitions)]
     return StudyResult(config, data, reps)
 
 

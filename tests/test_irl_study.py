@@ -102,3 +102,34 @@ def test_final_dann_seeds_its_cnmps_from_a_child_seed(root, monkeypatch):
     assert (new.info["seeding"], old.info["seeding"]) == ("seedsequence", "legacy")
     with pytest.raises(ValueError, match="unknown scheme"):
         study.train_final_dann(d, preset("smoke"), 0, seeding="random")
+
+
+@pytest.mark.slow
+def test_study_checkpoint_resumes_only_missing_repetitions(root, tmp_path, monkeypatch):
+    """Each repetition is saved as it finishes; a re-run runs only the missing ones, and a
+    changed config starts afresh."""
+    import irl.study as study
+
+    d = SimulationBank.from_dataset(load_dataset(root), level="trial")
+    cfg = preset("smoke", repetitions=3)
+    calls: list[int] = []
+    real = study.run_repetition
+
+    def counted(X, omega, config, rep):
+        calls.append(rep)
+        return real(X, omega, config, rep)
+
+    monkeypatch.setattr(study, "run_repetition", counted)
+    first = run_study(d, cfg, checkpoint=tmp_path / "reps")
+    assert sorted(calls) == [0, 1, 2]
+    assert sorted(p.name for p in (tmp_path / "reps").glob("rep-*.pkl")) == [
+        "rep-0000.pkl", "rep-0001.pkl", "rep-0002.pkl"]
+    (tmp_path / "reps" / "rep-0001.pkl").unlink()
+    calls.clear()
+    again = run_study(d, cfg, checkpoint=tmp_path / "reps")
+    assert calls == [1]
+    np.testing.assert_array_equal(again.tm_mse(), first.tm_mse())
+    np.testing.assert_array_equal(again.dann_mse_per_K(), first.dann_mse_per_K())
+    calls.clear()
+    run_study(d, preset("smoke", repetitions=3, seed=5), checkpoint=tmp_path / "reps")
+    assert sorted(calls) == [0, 1, 2]
