@@ -140,11 +140,16 @@ class SimulationBank:
                               self.meta, self.duration)
 
     @classmethod
-    def from_dataset(cls, ds: TemplateDataset, level: str = "episode") -> SimulationBank:
+    def from_dataset(cls, ds: TemplateDataset, level: str = "episode",
+                     group: str = "unit") -> SimulationBank:
         """A bank from a template dataset: every top-k episode (``"episode"``) or one mean per
-        unit (``"trial"``); ``group`` = the unit's index, unique per (omega, trial)."""
+        unit (``"trial"``); ``group`` = the unit's index, unique per (omega, trial), or with
+        ``group="trial"`` the trial's number (one policy's units at every omega, for a solver
+        whose trial is one training for all omegas)."""
         if level not in ("episode", "trial"):
             raise ValueError(f"level must be 'episode' or 'trial', got {level!r}")
+        if group not in ("unit", "trial"):
+            raise ValueError(f"group must be 'unit' or 'trial', got {group!r}")
         us = ds.usable_units
         if not us:
             raise DatasetError(f"{ds.root}: the template dataset has no usable units")
@@ -159,6 +164,9 @@ class SimulationBank:
         meta = {"source": f"template dataset {ds.root}", "level": level,
                 "synthetic": bool(ds.manifest.get("config", {}).get("synthetic")),
                 "group": "index of the (omega, trial) unit"}
+        if group == "trial":
+            meta["group"] = "the unit's trial number"
+            return cls(om, X, np.asarray([u.trial for u in us], dtype=np.int64)[idx], meta)
         return cls(om, X, idx, meta)
 
     @classmethod

@@ -25,7 +25,8 @@ SYNTHETIC_TEST_OMEGAS = (0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0
 
 def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "quick",
                  repetitions: int | None = None, K: Sequence[int] | None = None, seed: int = 0,
-                 workers: int = 1, level: str = "trial", final_model: bool = True) -> int:
+                 workers: int = 1, level: str = "trial", final_model: bool = True,
+                 split: str = "unit") -> int:
     """``squatsim irl study`` as a function: the study on ``templates``, its outputs in ``out``, the
     summary printed; returns the exit status (2: the dataset cannot be read)."""
     templates, out = Path(templates), Path(out)
@@ -37,17 +38,17 @@ def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "quick",
     single_thread()
     try:
         ds = load_dataset(templates)
-        data = SimulationBank.from_dataset(ds, level)
+        data = SimulationBank.from_dataset(ds, level, group="trial" if split == "trial" else "unit")
     except (DatasetError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     cfg = preset(preset_name, repetitions=repetitions, seed=seed,
-                 K_grid=tuple(K) if K else None, level=level)
+                 K_grid=tuple(K) if K else None, level=level, split=split)
     synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
     if synthetic:
         print("*** SYNTHETIC template data (irl.synthetic): results demonstrate the code only ***")
     print(f"{len(data)} trajectories, {data.omegas.size} omegas, preset {preset_name}: "
-          f"{cfg.repetitions} repetitions, K in {list(cfg.K_grid)}")
+          f"{cfg.repetitions} repetitions, K in {list(cfg.K_grid)}, split by {cfg.split}")
     t0 = time.perf_counter()
     result = run_study(data, cfg, workers=workers, progress=lambda s: print(s, flush=True),
                        checkpoint=out / "repetitions")

@@ -36,7 +36,7 @@ from scipy import stats
 from comtraj import SimulationBank
 from irl.cnmp import CNMPConfig, augment
 from irl.dann import DANN, DANNConfig
-from irl.data import stratified_split
+from irl.data import holdout_mask, stratified_split
 from irl.tm import TemplateMatcher, TMConfig
 from plumbing import legacy_seeds
 from plumbing.files import atomic_file, write_json_atomic
@@ -44,6 +44,8 @@ from plumbing.parallel import run_jobs, worker_init
 from plumbing.seeding import SEEDING, SEEDINGS, derived_seed
 
 THESIS_K_GRID = tuple(range(0, 501, 50))
+#: how a repetition's test set is drawn (``StudyConfig.split``)
+SPLITS = ("unit", "trial")
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,9 @@ class StudyConfig:
     K_grid: tuple[int, ...] = THESIS_K_GRID
     test_fraction: float = 0.1
     level: str = "trial"
+    #: "unit": each omega's test units drawn apart (the thesis); "trial": whole trials held out
+    #: (every omega of about ``test_fraction`` of the trials; docs/deviations.md)
+    split: str = "unit"
     seed: int = 0
     tm: TMConfig = field(default_factory=TMConfig)
     cnmp: CNMPConfig = field(default_factory=CNMPConfig)
@@ -62,6 +67,8 @@ class StudyConfig:
     def __post_init__(self) -> None:
         if self.repetitions < 1:
             raise ValueError(f"repetitions must be >= 1, got {self.repetitions}")
+        if self.split not in SPLITS:
+            raise ValueError(f"split must be one of {SPLITS}, got {self.split!r}")
         if not self.K_grid or min(self.K_grid) < 0:
             raise ValueError(f"K_grid must be non-empty and >= 0, got {self.K_grid}")
         object.__setattr__(self, "K_grid", tuple(sorted(int(k) for k in self.K_grid)))
@@ -111,14 +118,28 @@ def _seeds(seed: int, rep: int) -> tuple[np.random.Generator, int, int]:
     return np.random.default_rng(a), int(b.generate_state(1)[0]), int(c.generate_state(1)[0])
 
 
-def run_repetition(X: np.ndarray, omega: np.ndarray, cfg: StudyConfig, rep: int) -> dict:
-    """One repetition of the study; returns plain arrays (picklable)."""
+def test_split(omega: np.ndarray, group: np.ndarray | None, cfg: StudyConfig,
+               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A repetition's sorted ``(train, test)`` indices: per omega (``split="unit"``), or whole
+    groups, the trials, held out (``split="trial"``; :func:`irl.data.holdout_mask`)."""
+    if cfg.split == "unit":
+        return stratified_split(omega, cfg.test_fraction, rng)
+    if group is None or np.unique(group).size < 2:
+        raise ValueError("split 'trial' needs the trial of every trajectory (at least two trials)")
+    test = holdout_mask(omega, group, cfg.test_fraction, rng)
+    return np.flatnonzero(~test), np.flatnonzero(test)
+
+
+def run_repetition(X: np.ndarray, omega: np.ndarray, cfg: StudyConfig, rep: int,
+                   group: np.ndarray | None = None) -> dict:
+    """One repetition of the study (``group``: each trajectory's trial, for ``split="trial"``);
+    returns plain arrays (picklable)."""
     from irl._torch import single_thread
 
     single_thread()
     t0 = time.perf_counter()
     rng, cnmp_seed, dann_seed = _seeds(cfg.seed, rep)
-    tr, te = stratified_split(omega, cfg.test_fraction, rng)
+    tr, te = test_split(omega, group, cfg, rng)
     Xtr, wtr, Xte, wte = X[tr], omega[tr], X[te], omega[te]
 
     tm = TemplateMatcher(replace(cfg.tm, seed=int(rng.integers(2**31)))).fit(Xtr, wtr)
@@ -290,10 +311,13 @@ def _welch(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
             "n_a": int(a.size), "n_b": int(b.size)}
 
 
-def _study_key(X: np.ndarray, omega: np.ndarray, config: StudyConfig) -> dict:
-    """What a saved repetition depends on: the config and a digest of the data."""
-    digest = hashlib.sha256(np.ascontiguousarray(X, dtype=np.float64).tobytes())
-    digest.update(np.ascontiguousarray(omega, dtype=np.float64).tobytes())
+def _study_key(data: SimulationBank, config: StudyConfig) -> dict:
+    """What a saved repetition depends on: the config and a digest of the data (the groups
+    count only where the split holds them out)."""
+    digest = hashlib.sha256(np.ascontiguousarray(data.X, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(data.omega, dtype=np.float64).tobytes())
+    if config.split == "trial" and data.group is not None:
+        digest.update(np.ascontiguousarray(data.group, dtype=np.int64).tobytes())
     return json.loads(json.dumps({"config": config.to_dict(), "data": digest.hexdigest()}))
 
 
@@ -328,7 +352,7 @@ def run_study(
     done: dict[int, dict] = {}
     if checkpoint is not None:
         checkpoint = Path(checkpoint)
-        key = _study_key(X, om, config)
+        key = _study_key(data, config)
         done = _saved_repetitions(checkpoint, key)
         if not done:
             shutil.rmtree(checkpoint, ignore_errors=True)
@@ -337,7 +361,7 @@ def run_study(
         elif len(done) < config.repetitions:
             say(f"resuming: {len(done)} of {config.repetitions} repetitions in {checkpoint}")
     todo = [r for r in range(config.repetitions) if r not in done]
-    jobs = run_jobs(partial(run_repetition, X, om, config), todo,
+    jobs = run_jobs(partial(run_repetition, X, om, config, group=data.group), todo,
                     workers=workers, initializer=worker_init, in_process=workers <= 1)
     for _, rep in jobs:
         if isinstance(rep, BaseException):

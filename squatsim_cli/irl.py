@@ -38,12 +38,16 @@ def study(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         "episode: every top-k episode")
     p.add_argument("--no-final-model", action="store_true",
                    help="skip training the final IRL-DANN on all data (out/irl_dann.pt)")
+    p.add_argument("--split", choices=("unit", "trial"), default="unit",
+                   help="unit: each omega's test units drawn apart, as in the thesis; trial: "
+                        "whole trials held out, every omega of about 10 %% of them (for a "
+                        "solver whose trial is one training for all omegas; docs/deviations.md)")
     a = p.parse_args(argv)
     from irl.evaluate import evaluate_irl
 
     return evaluate_irl(a.templates, a.out, preset_name=a.preset, repetitions=a.repetitions,
                         K=a.K, seed=a.seed, workers=a.workers, level=a.level,
-                        final_model=not a.no_final_model)
+                        final_model=not a.no_final_model, split=a.split)
 
 
 RECOVERY = """\
