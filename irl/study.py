@@ -318,7 +318,10 @@ def _study_key(data: SimulationBank, config: StudyConfig) -> dict:
     digest.update(np.ascontiguousarray(data.omega, dtype=np.float64).tobytes())
     if config.split == "trial" and data.group is not None:
         digest.update(np.ascontiguousarray(data.group, dtype=np.int64).tobytes())
-    return json.loads(json.dumps({"config": config.to_dict(), "data": digest.hexdigest()}))
+    settings = config.to_dict()
+    if settings["split"] == "unit":  # the one split before the option: its checkpoints hold
+        del settings["split"]
+    return json.loads(json.dumps({"config": settings, "data": digest.hexdigest()}))
 
 
 def _saved_repetitions(folder: Path, key: dict) -> dict[int, dict]:

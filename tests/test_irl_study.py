@@ -123,9 +123,9 @@ def test_study_checkpoint_resumes_only_missing_repetitions(root, tmp_path, monke
     calls: list[int] = []
     real = study.run_repetition
 
-    def counted(X, omega, config, rep):
+    def counted(X, omega, config, rep, group=None):
         calls.append(rep)
-        return real(X, omega, config, rep)
+        return real(X, omega, config, rep, group)
 
     monkeypatch.setattr(study, "run_repetition", counted)
     first = run_study(d, cfg, checkpoint=tmp_path / "reps")
