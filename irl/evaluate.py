@@ -33,17 +33,21 @@ def evaluate_irl(templates: Path, out: Path, *, preset_name: str = "quick",
     from comtraj import DatasetError, SimulationBank, load_dataset
     from irl._torch import single_thread
     from irl.report import summary_table, write_study_outputs
-    from irl.study import preset, run_study, train_final_dann
+    from irl.study import preset, run_study, train_final_dann, trials_needed
 
     single_thread()
     try:
         ds = load_dataset(templates)
-        data = SimulationBank.from_dataset(ds, level, group="trial" if split == "trial" else "unit")
+        data = SimulationBank.from_dataset(ds, level, group=split)
     except (DatasetError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     cfg = preset(preset_name, repetitions=repetitions, seed=seed,
                  K_grid=tuple(K) if K else None, level=level, split=split)
+    if split == "trial" and np.unique(data.group).size < trials_needed(cfg):
+        print(f"error: {templates}: --split trial needs at least {trials_needed(cfg)} trials, the "
+              f"dataset has {np.unique(data.group).size}", file=sys.stderr)
+        return 2
     synthetic = bool(ds.manifest.get("config", {}).get("synthetic"))
     if synthetic:
         print("*** SYNTHETIC template data (irl.synthetic): results demonstrate the code only ***")

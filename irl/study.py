@@ -118,14 +118,24 @@ def _seeds(seed: int, rep: int) -> tuple[np.random.Generator, int, int]:
     return np.random.default_rng(a), int(b.generate_state(1)[0]), int(c.generate_state(1)[0])
 
 
-def test_split(omega: np.ndarray, group: np.ndarray | None, cfg: StudyConfig,
-               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def trials_needed(cfg: StudyConfig) -> int:
+    """The fewest trials ``split="trial"`` can hold out whole: one fold of
+    :func:`irl.data.holdout_mask`'s ``round(1 / test_fraction)`` (with fewer groups than folds it
+    would deal out single trajectories instead)."""
+    return max(2, int(round(1 / cfg.test_fraction)))
+
+
+def repetition_split(omega: np.ndarray, group: np.ndarray | None, cfg: StudyConfig,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """A repetition's sorted ``(train, test)`` indices: per omega (``split="unit"``), or whole
     groups, the trials, held out (``split="trial"``; :func:`irl.data.holdout_mask`)."""
     if cfg.split == "unit":
         return stratified_split(omega, cfg.test_fraction, rng)
-    if group is None or np.unique(group).size < 2:
-        raise ValueError("split 'trial' needs the trial of every trajectory (at least two trials)")
+    n_trials = 0 if group is None else np.unique(group).size
+    if n_trials < trials_needed(cfg):
+        raise ValueError(f"split 'trial' needs the trial of every trajectory and at least "
+                         f"{trials_needed(cfg)} trials at test fraction {cfg.test_fraction}, "
+                         f"got {n_trials}")
     test = holdout_mask(omega, group, cfg.test_fraction, rng)
     return np.flatnonzero(~test), np.flatnonzero(test)
 
@@ -139,7 +149,7 @@ def run_repetition(X: np.ndarray, omega: np.ndarray, cfg: StudyConfig, rep: int,
     single_thread()
     t0 = time.perf_counter()
     rng, cnmp_seed, dann_seed = _seeds(cfg.seed, rep)
-    tr, te = test_split(omega, group, cfg, rng)
+    tr, te = repetition_split(omega, group, cfg, rng)
     Xtr, wtr, Xte, wte = X[tr], omega[tr], X[te], omega[te]
 
     tm = TemplateMatcher(replace(cfg.tm, seed=int(rng.integers(2**31)))).fit(Xtr, wtr)
@@ -318,10 +328,7 @@ def _study_key(data: SimulationBank, config: StudyConfig) -> dict:
     digest.update(np.ascontiguousarray(data.omega, dtype=np.float64).tobytes())
     if config.split == "trial" and data.group is not None:
         digest.update(np.ascontiguousarray(data.group, dtype=np.int64).tobytes())
-    settings = config.to_dict()
-    if settings["split"] == "unit":  # the one split before the option: its checkpoints hold
-        del settings["split"]
-    return json.loads(json.dumps({"config": settings, "data": digest.hexdigest()}))
+    return json.loads(json.dumps({"config": config.to_dict(), "data": digest.hexdigest()}))
 
 
 def _saved_repetitions(folder: Path, key: dict) -> dict[int, dict]:

@@ -57,7 +57,7 @@ def test_study_metrics(root):
 
 
 @pytest.mark.slow
-def test_evaluate_irl_script(root, tmp_path, run_script):
+def test_evaluate_irl_script(root, tmp_path, run_script, synthetic_templates):
     out = tmp_path / "out"
     code, stdout, stderr = run_script("evaluate_irl.py", "--templates", str(root), "--out",
                                       str(out), "--preset", "smoke", "--repetitions", "2",
@@ -76,13 +76,19 @@ def test_evaluate_irl_script(root, tmp_path, run_script):
             "fig15_tm_predictions", "fig18_dann_predictions"} <= set(m["figures"])
     assert (out / "irl_dann.pt").is_file() and (out / "predictions.csv").is_file()
     assert m["config"]["split"] == "unit"
-    code, stdout, stderr = run_script("evaluate_irl.py", "--templates", str(root), "--out",
+    ten = synthetic_templates(omegas=(0.0, 0.5, 1.0), n_trials=10, seed=2)  # one fold of 10
+    code, stdout, stderr = run_script("evaluate_irl.py", "--templates", str(ten), "--out",
                                       str(tmp_path / "by-trial"), "--preset", "smoke",
                                       "--repetitions", "1", "--split", "trial",
                                       "--no-final-model")
     assert code == 0, stderr
     m = json.loads((tmp_path / "by-trial" / "metrics.json").read_text())
     assert m["config"]["split"] == "trial" and "split by trial" in stdout
+    code, _, stderr = run_script("evaluate_irl.py", "--templates", str(root), "--out",
+                                 str(tmp_path / "too-few"), "--preset", "smoke", "--split",
+                                 "trial")  # the default test fraction 0.1: 10 trials needed
+    assert code == 2 and stderr.strip().count("\n") == 0
+    assert f"error: {root}: --split trial needs at least 10 trials, the dataset has 6" in stderr
 
 
 def test_evaluate_irl_bad_templates(tmp_path, run_script):
@@ -146,22 +152,26 @@ def test_study_checkpoint_resumes_only_missing_repetitions(root, tmp_path, monke
 def test_trial_split_holds_out_whole_trials(root):
     """split="trial": the test set is every omega of whole trials, none of whose units is
     trained on; the thesis's split draws each omega's test units apart."""
-    from irl.study import test_split
+    from irl.study import repetition_split
 
     d = SimulationBank.from_dataset(load_dataset(root), level="trial", group="trial")
     assert d.meta["group"] == "the unit's trial number" and np.unique(d.group).size == 6
     cfg = preset("smoke", split="trial", test_fraction=0.2)
     for seed in range(5):
-        tr, te = test_split(d.omega, d.group, cfg, np.random.default_rng(seed))
+        tr, te = repetition_split(d.omega, d.group, cfg, np.random.default_rng(seed))
         held = set(d.group[te])
         assert 1 <= len(held) < 6 and not held & set(d.group[tr])
         assert set(d.omega[te]) == set(d.omega[tr]) == set(d.omegas)
         assert sorted(np.concatenate([tr, te])) == list(range(len(d)))
     units = SimulationBank.from_dataset(load_dataset(root), level="trial")
-    tr, te = test_split(units.omega, units.group, preset("smoke"), np.random.default_rng(0))
+    tr, te = repetition_split(units.omega, units.group, preset("smoke"), np.random.default_rng(0))
     assert len(set(d.group[te])) > 1  # the thesis's split mixes trials
     with pytest.raises(ValueError, match="needs the trial"):
-        test_split(d.omega, None, cfg, np.random.default_rng(0))
+        repetition_split(d.omega, None, cfg, np.random.default_rng(0))
+    # 6 trials cannot fill one of 10 folds: refused, not dealt out as single trajectories
+    with pytest.raises(ValueError, match="at least 10 trials at test fraction 0.1, got 6"):
+        repetition_split(d.omega, d.group, preset("smoke", split="trial"),
+                         np.random.default_rng(0))
     with pytest.raises(ValueError, match="split must be one of"):
         preset("smoke", split="omega")
     with pytest.raises(ValueError, match="group must be"):
