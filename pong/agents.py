@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field
 
 import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import VecEnv
 
 from pong.kernels import SigmoidTanh, narrow_first_layers
@@ -129,6 +130,8 @@ def make_ppo(venv: VecEnv, settings: PPOSettings, seed: int | None) -> PPO:
         device="cpu",
         verbose=0,
     )
+    # no log folder: SB3's default logger makes an empty /tmp/SB3-* folder for every model
+    model.set_logger(Logger(folder=None, output_formats=[]))
     if settings.kernels == "fast":
         narrow_first_layers(model.policy.mlp_extractor)
     return model

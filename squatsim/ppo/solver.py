@@ -229,6 +229,7 @@ def _train_ppo(
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     torch.set_num_threads(1)
@@ -302,6 +303,8 @@ def _train_ppo(
         gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef,
         use_sde=config.use_sde, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0,
     )
+    # no log folder: SB3's default logger makes an empty /tmp/SB3-* folder for every model
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(config.total_steps, callback=Monitor())
     wall = time.perf_counter() - t0
     if save_path is not None:
