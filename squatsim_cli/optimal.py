@@ -632,6 +632,9 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="the noise's activation low-pass (default %(default)s s)")
     g.add_argument("--perturbation-gain", type=float, default=30.0,
                    help="the push's gain (eq. 12; default %(default)s)")
+    g.add_argument("--task", choices=("noisy", "noisy-rescaled"), default="noisy",
+                   help="the rewards: v2's (default), or v3's terminal rewards x 0.1 "
+                        "(squatsim/SquatToStand-v3, docs/deviations.md S24)")
     g.add_argument("--safety", choices=("com_x", "xcom_heel"), default="com_x",
                    help="what the safety term charges: the lean missing to 1.5 foot lengths "
                         "ahead of the MTP (default), or the extrapolated COM's margin to the heel "
@@ -669,7 +672,7 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     from squatsim.optimal.reference import GRID
     from squatsim.optimal.stochastic import StochasticConfig
     from squatsim.physics.noise import MotorNoise
-    from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
+    from squatsim.physics.task import TASKS, WELL_POSED_PHYSICS, TaskConfig
 
     try:
         noise = MotorNoise(args.motor_noise, args.motor_noise_floor, args.motor_noise_lowpass)
@@ -683,7 +686,7 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     from squatsim.optimal.nlp import OptimalConfig
 
     solver = OptimalConfig(**WELL_POSED_PHYSICS, perturbation_gain=args.perturbation_gain)
-    task = dict(WELL_POSED_TASK)
+    task = {k: v for k, v in TASKS[args.task].items() if k in TaskConfig.__dataclass_fields__}
     if args.safety != "com_x":
         task.update(safety=args.safety, safe_xcom_margin_feet=args.safe_xcom_margin)
     try:

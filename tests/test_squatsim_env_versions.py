@@ -43,6 +43,13 @@ FROZEN = {
                     "motor_noise": (0.02, 0.005, 0.04)},
         "zero_torque": (12, -321.7344391097101, "joint_limit", (0.01569706, 0.46780787)),
     },
+    "squatsim/SquatToStand-v3": {
+        "task": {**_TASK_COMMON, "reward": "cost", "height_weight": 0.1, "effort_power": 2.0,
+                 "success_reward": 100.0, "fail_base": -10.0, "fail_height": 40.0},
+        "physics": {**_PHYSICS_COMMON, "support": "foot", "backward_push": True,
+                    "motor_noise": (0.02, 0.005, 0.04)},
+        "zero_torque": (12, -39.87283379720765, "joint_limit", (0.01569706, 0.46780787)),
+    },
 }
 
 
@@ -91,6 +98,26 @@ def test_a_versions_seeded_rollout_is_its_frozen_one(env_id):
     assert (steps, info["termination_reason"]) == (n, reason)
     assert total == pytest.approx(ret, rel=1e-9)
     assert info["com"] == pytest.approx(com, abs=1e-7)
+
+
+def test_v3_pays_v2s_running_rewards_and_a_tenth_of_its_terminal_one():
+    """The same seeded rollout (a random torque each step) on v2 and v3: every running term is
+    equal, the terminal reward is scaled by exactly 0.1, the motion is the same."""
+    runs = {}
+    for env_id in ("squatsim/SquatToStand-v2", "squatsim/SquatToStand-v3"):
+        env, rng = _make(env_id), np.random.default_rng(3)
+        env.reset(seed=7)
+        rows, terminated = [], False
+        while not terminated:
+            _, reward, terminated, _, info = env.step(rng.uniform(-0.3, 0.3, 3).astype(np.float32))
+            rows.append((reward - info["reward_terminal"], info["reward_terminal"], *info["com"]))
+        runs[env_id] = np.array(rows)
+    v2, v3 = runs["squatsim/SquatToStand-v2"], runs["squatsim/SquatToStand-v3"]
+    assert v2.shape == v3.shape
+    np.testing.assert_allclose(v3[:, 0], v2[:, 0], rtol=1e-12, atol=1e-12)  # running
+    np.testing.assert_allclose(v3[:, 2:], v2[:, 2:], rtol=0, atol=0)  # the same motion
+    assert v2[-1, 1] != 0.0
+    np.testing.assert_allclose(v3[:, 1], 0.1 * v2[:, 1], rtol=1e-12)  # terminal
 
 
 def test_the_class_default_is_the_latest_version_and_kwargs_override_a_version():

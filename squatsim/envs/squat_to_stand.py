@@ -99,6 +99,8 @@ class SquatToStandEnv(gym.Env):
     ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
 
     ## Version History
+    * v3: v2 with the terminal rewards x 0.1 (docs/deviations.md S24): standing up pays 100 and a
+      fall ``-10 - 40 x`` the height missing, so the running costs weigh ten times as much.
     * v2: v1 on a noisy body (docs/deviations.md S21): each joint's torque gets Gaussian noise
       of SD ``0.02 |u| + 0.005`` of its limit, low-passed with 40 ms, seeded by the env's seed.
     * v1: the well-posed task (docs/deviations.md S14-S17): the feet can only push on the floor

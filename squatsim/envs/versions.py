@@ -14,6 +14,9 @@ effective settings change. :data:`LATEST` is the version that ``squatsim.ENV_ID`
 - ``squatsim/SquatToStand-v2``: v1 on a noisy body: every joint's torque carries Gaussian motor
   noise of SD 2 % of the command plus 0.5 % of the limit, low-passed with 40 ms
   (:class:`~squatsim.physics.noise.MotorNoise`; docs/deviations.md S21).
+- ``squatsim/SquatToStand-v3``: v2 with the terminal rewards x 0.1 (success 100, a fall -10 - 40 x
+  the height missing), so that omega's running costs weigh ten times as much beside standing up
+  (docs/deviations.md S24).
 """
 
 from __future__ import annotations
@@ -21,7 +24,13 @@ from __future__ import annotations
 from typing import Any
 
 from squatsim.physics.noise import NOISY_BODY
-from squatsim.physics.task import THESIS_PHYSICS, THESIS_TASK, WELL_POSED_PHYSICS, WELL_POSED_TASK
+from squatsim.physics.task import (
+    RESCALED_TERMINAL,
+    THESIS_PHYSICS,
+    THESIS_TASK,
+    WELL_POSED_PHYSICS,
+    WELL_POSED_TASK,
+)
 
 ENTRY_POINT = "squatsim.envs.squat_to_stand:SquatToStandEnv"
 
@@ -40,6 +49,8 @@ ENV_VERSIONS: dict[str, dict[str, Any]] = {
     "squatsim/SquatToStand-v1": {**_COMMON, **WELL_POSED_TASK, **WELL_POSED_PHYSICS},
     "squatsim/SquatToStand-v2": {**_COMMON, **WELL_POSED_TASK, **WELL_POSED_PHYSICS,
                                  **NOISY_BODY},
+    "squatsim/SquatToStand-v3": {**_COMMON, **WELL_POSED_TASK, **WELL_POSED_PHYSICS,
+                                 **NOISY_BODY, **RESCALED_TERMINAL},
 }
 LATEST = "squatsim/SquatToStand-v1"
 

@@ -211,11 +211,17 @@ WELL_POSED_PHYSICS = {"support": "foot", "backward_push": True}
 #: The thesis's task as printed (eqs. 12-14, a pinned MTP joint with a fixed torque limit).
 THESIS_TASK = {"reward": "thesis", "effort_power": 1.0, "height_weight": 1.0}
 THESIS_PHYSICS = {"support": "thesis", "backward_push": False}
+#: The terminal rewards x 0.1 (docs/deviations.md S24): standing up pays 100 and a fall -10 -
+#: 40 x the height missing, so the running costs (4-27 a rise) weigh ten times as much beside them.
+RESCALED_TERMINAL = {"success_reward": 100.0, "fail_base": -10.0, "fail_height": 40.0}
 #: Env keyword arguments of each named task (``--task`` of the commands that train or solve);
-#: "noisy" is the well-posed task on the noisy body (``squatsim/SquatToStand-v2``)
+#: "noisy" is the well-posed task on the noisy body (``squatsim/SquatToStand-v2``),
+#: "noisy-rescaled" the same with :data:`RESCALED_TERMINAL` (``squatsim/SquatToStand-v3``)
 TASKS = {"well-posed": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS},
          "thesis": {**THESIS_TASK, **THESIS_PHYSICS},
-         "noisy": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY}}
+         "noisy": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY},
+         "noisy-rescaled": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY,
+                            **RESCALED_TERMINAL}}
 
 
 def recorded_task(record: dict) -> TaskConfig:
