@@ -396,9 +396,14 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     options.add_out(parser, Path("runs/ppo-judged.json"), what="JSON file")
     args = parser.parse_args(argv)
     from plumbing.files import write_json_atomic
-    from squatsim.studies.ppo_reference import judge_against_reference
+    from squatsim.studies.ppo_reference import check_trained_task, judge_against_reference
 
     try:
+        for root in args.templates:
+            manifest = root / "manifest.json"
+            if manifest.is_file():
+                solver = json.loads(manifest.read_text()).get("config", {}).get("solver", {})
+                check_trained_task(solver.get("env_kwargs", {}), args.reference, str(manifest))
         policies = _judged_policies(args.templates, args.policy)
         result = judge_against_reference(policies, args.reference)
     except (ValueError, FileNotFoundError, OSError) as err:

@@ -158,6 +158,36 @@ def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
                           "--out", str(tmp_path / "j.json")]) == 2
 
 
+def test_ppo_judge_refuses_templates_trained_with_other_rewards(tmp_path, capsys):
+    """Templates trained in v3 (the terminal rewards x 0.1) are not judged in a v2 grid's task:
+    a one-line error names the manifest, the field and the rewards that differ; v2's pass."""
+    import json
+    from pathlib import Path
+
+    from squatsim.physics.task import TASKS
+    from squatsim.studies.ppo_reference import check_trained_task
+    from squatsim_cli.datasets import judge as judge_command
+
+    grid_path = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
+    check_trained_task(TASKS["noisy"], grid_path, "v2")  # the grid's own rewards
+    # a manifest written before the terminal rewards were env options (they are the defaults)
+    old = json.loads((grid_path.parent / "ppo-noisy-conditioned" / "torque" / "manifest.json")
+                     .read_text())["config"]["solver"]["env_kwargs"]
+    assert "success_reward" not in old
+    check_trained_task(old, grid_path, "v2, older")
+    root = tmp_path / "v3"
+    root.mkdir()
+    (root / "manifest.json").write_text(json.dumps(
+        {"config": {"omegas": [0.5], "solver": {"env_kwargs": TASKS["noisy-rescaled"]}}}))
+    assert judge_command(["--templates", str(root), "--reference", str(grid_path),
+                          "--out", str(tmp_path / "j.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert str(root / "manifest.json") in err and "config.solver.env_kwargs" in err
+    assert "success_reward 100.0 against 1000.0" in err and "fail_base -10.0" in err
+    assert not (tmp_path / "j.json").exists()
+
+
 def test_the_exploration_noise_cap_falls_to_its_final_value_and_is_recorded():
     """``log_std_final``: PPO's log-std is capped on a line from its initial value down to the
     final one; at the last rollout every component is at most the final value (PPO alone keeps

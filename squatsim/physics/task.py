@@ -239,13 +239,13 @@ def recorded_task(record: dict) -> TaskConfig:
 
 #: settings :func:`same_rewards` does not compare as given: omega and the time limit (a study
 #: has rows for several), the scales and target it compares as the body resolves them
-_RESOLVED_PER_BODY = ("omega", "time_limit", "com_x_scale", "safe_com_x", "safe_com_x_feet")
+RESOLVED_PER_BODY = ("omega", "time_limit", "com_x_scale", "safe_com_x", "safe_com_x_feet")
 
 
 def same_rewards(a: TaskConfig, b: TaskConfig, body: BodyModel) -> bool:
     """Whether two task configs pay every step of ``body`` alike (omega aside; the safety target
     compared in metres, to 1e-6 m, and only where the cost form uses it)."""
-    keys = [f.name for f in fields(TaskConfig) if f.name not in _RESOLVED_PER_BODY]
+    keys = [f.name for f in fields(TaskConfig) if f.name not in RESOLVED_PER_BODY]
     ta, tb = SquatTask(a, body), SquatTask(b, body)
     return (all(getattr(a, k) == getattr(b, k) for k in keys)
             and abs(ta.com_x_scale - tb.com_x_scale) < 1e-9

@@ -24,7 +24,7 @@ from squatsim.envs.rollout import Policy, load_policy, observes_omega
 from squatsim.optimal.noisy_reference import ReferenceGrid, execution_metrics
 from squatsim.optimal.stochastic import judge
 from squatsim.optimal.tracking import closed_loop_rollouts
-from squatsim.physics.task import TaskConfig
+from squatsim.physics.task import RESOLVED_PER_BODY, TaskConfig, recorded_task, same_rewards
 
 #: the bars of issue 30, section 1
 MIN_SUCCESS, RETURN_SHARE = 0.95, 0.95
@@ -40,6 +40,19 @@ def policy_controller(policy: Policy, omega: float | None = None):
         return np.asarray(policy(obs), dtype=float)
 
     return controller
+
+
+def check_trained_task(env_kwargs: dict, reference: str | Path, where: str) -> None:
+    """Refuse policies trained with other rewards than the reference grid's task: the judgement
+    runs them in the grid's task, so its returns would not be the ones they were trained for."""
+    grid = ReferenceGrid.open(reference)
+    trained, ref = recorded_task(env_kwargs), TaskConfig(**grid.task)
+    if not same_rewards(trained, ref, grid.body):
+        differ = [f"{k} {getattr(trained, k)!r} against {getattr(ref, k)!r}"
+                  for k in TaskConfig.__dataclass_fields__
+                  if k not in RESOLVED_PER_BODY and getattr(trained, k) != getattr(ref, k)]
+        raise ValueError(f"{where}: field 'config.solver.env_kwargs' trains in other rewards than "
+                         f"the reference {grid.path}: {'; '.join(differ) or 'the safety target'}")
 
 
 def judge_against_reference(policies: dict[float, str | Path], reference: str | Path) -> dict:
