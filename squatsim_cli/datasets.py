@@ -418,6 +418,9 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
               f"{pm['total_torque']:.0f} N m s; reference {r['success_rate']:.3f}, "
               f"{r['mean_return']:.1f}, {rm['duration']:.2f} s, {rm['total_torque']:.0f} N m s; "
               f"return ratio {row['return_ratio']:.3f}")
+    for who, sp in result["spearman"].items():
+        print(f"Spearman with omega, {who}: "
+              + ", ".join(f"{k} {v:+.2f}" for k, v in sp.items()))
     print(f"wrote {args.out}")
     return 0
 

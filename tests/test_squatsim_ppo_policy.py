@@ -152,10 +152,27 @@ def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
         np.mean([e.episode_return for e in episodes]), abs=1e-9)
     assert row["return_ratio"] == pytest.approx(row["ppo"]["mean_return"] /
                                                 record["mean_return"])
+    assert all(np.isnan(v) for v in result["spearman"]["ppo"].values())  # one omega: no trend
     with pytest.raises(ValueError, match="no reference at omega 0.55"):
         judge_against_reference({0.55: tmp_path / "policy.zip"}, grid_path)
     assert judge_command(["--policy", "0.5", "--reference", str(grid_path),
                           "--out", str(tmp_path / "j.json")]) == 2
+
+
+def test_the_judges_spearman_is_the_grids_own_summary():
+    """``metric_spearman`` (what ``ppo judge`` reports per omega) on the committed grid's records
+    repeats the grid's committed Spearman line."""
+    import json
+    from pathlib import Path
+
+    from squatsim.optimal.noisy_reference import metric_spearman
+
+    summary = json.loads((Path(__file__).resolve().parents[1] / "results" /
+                          "optimal-stochastic-grid" / "summary.json").read_text())
+    rows = summary["rows"]
+    got = metric_spearman([r["omega"] for r in rows], [r["metrics"] for r in rows])
+    assert got == pytest.approx(summary["spearman"], nan_ok=True)
+    assert got["total_torque"] < -0.9  # the reference saves effort as omega weighs it
 
 
 def test_ppo_judge_refuses_templates_trained_with_other_rewards(tmp_path, capsys):

@@ -235,18 +235,24 @@ def write_noisy_reference(out: str | Path, omegas, *, body: BodyModel = REFERENC
     return summarise(out, omegas)
 
 
+def metric_spearman(omegas: list[float], metrics: list[dict]) -> dict[str, float]:
+    """Each execution metric's Spearman with omega over the omegas where it is finite (NaN with
+    fewer than 3 such omegas or a constant metric)."""
+    spearman = {}
+    for key in METRICS:
+        values = [m[key] for m in metrics]
+        ok = [i for i, v in enumerate(values) if np.isfinite(v)]
+        spearman[key] = (float(spearmanr([omegas[i] for i in ok], [values[i] for i in ok])[0])
+                         if len(ok) >= 3 and len({values[i] for i in ok}) > 1 else float("nan"))
+    return spearman
+
+
 def summarise(out: str | Path, omegas) -> dict:
     """The rows of the omegas recorded under ``out`` and each metric's Spearman with omega."""
     out = Path(out)
     rows = [json.loads((out / omega_folder(float(w)) / "record.json").read_text())
             for w in sorted(float(w) for w in omegas)]
-    w = [r["omega"] for r in rows]
-    spearman = {}
-    for key in METRICS:
-        values = [r["metrics"][key] for r in rows]
-        ok = [i for i, v in enumerate(values) if np.isfinite(v)]
-        spearman[key] = (float(spearmanr([w[i] for i in ok], [values[i] for i in ok])[0])
-                         if len(ok) >= 3 and len({values[i] for i in ok}) > 1 else float("nan"))
+    spearman = metric_spearman([r["omega"] for r in rows], [r["metrics"] for r in rows])
     summary = {"rows": rows, "spearman": spearman,
                "all_at_least_0.95": all(r["judged"]["success_rate"] >= 0.95 for r in rows),
                "solve_cpu_seconds": {"max": max(r["solve_cpu_seconds"] for r in rows),

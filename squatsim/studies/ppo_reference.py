@@ -21,7 +21,7 @@ import numpy as np
 
 from comtraj import omega_folder
 from squatsim.envs.rollout import Policy, load_policy, observes_omega
-from squatsim.optimal.noisy_reference import ReferenceGrid, execution_metrics
+from squatsim.optimal.noisy_reference import ReferenceGrid, execution_metrics, metric_spearman
 from squatsim.optimal.stochastic import judge
 from squatsim.optimal.tracking import closed_loop_rollouts
 from squatsim.physics.task import RESOLVED_PER_BODY, TaskConfig, recorded_task, same_rewards
@@ -91,6 +91,10 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
                      "return_bar": ratio >= RETURN_SHARE,
                      "beats_reference": ppo["mean_return_interval"][0]
                      > ref["mean_return_interval"][1]})
+    w = [r["omega"] for r in rows]
+    spearman = {"ppo": metric_spearman(w, [r["ppo_metrics"] for r in rows]),
+                "reference": metric_spearman(w, [r["reference_metrics"] for r in rows])}
     return {"reference": str(grid.path), "episodes": episodes, "eval_seed": seed,
-            "bars": {"success": MIN_SUCCESS, "return_share": RETURN_SHARE}, "rows": rows}
+            "bars": {"success": MIN_SUCCESS, "return_share": RETURN_SHARE}, "rows": rows,
+            "spearman": spearman}
 
