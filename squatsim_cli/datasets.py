@@ -68,6 +68,13 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                         help="cap the policy's log standard deviation on a line from its "
                              "initial value down to this at the end of training (default: no "
                              "cap, PPO's learned value)")
+    parser.add_argument("--reference-starts", type=Path, default=None, metavar="GRID",
+                        help="demonstrations, an option: start a share of the training "
+                             "episodes from the states of this noisy reference grid's rises "
+                             "(squatsim optimal stochastic; reference-state initialisation)")
+    parser.add_argument("--reference-share", type=float, default=None, metavar="P",
+                        help="with --reference-starts: the share of the episodes started so "
+                             "(default 0.5)")
     options.add_workers(parser, None)
     options.add_backend(parser)
     options.add_seed(parser)
@@ -82,7 +89,8 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
             steps=args.steps, workers=args.workers, backend=args.backend, seed=args.seed,
             show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius,
             task=args.task, action_mean=args.action_mean, use_sde=args.sde,
-            log_std_init=args.log_std_init, log_std_final=args.log_std_final)
+            log_std_init=args.log_std_init, log_std_final=args.log_std_final,
+            reference_starts=args.reference_starts, reference_share=args.reference_share)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -88,6 +88,8 @@ class SquatBatch:
         self.omegas = np.full(n, float(task.omega))
         self.rngs = [np.random.default_rng() for _ in range(n)]
         self.noise_state = np.zeros((n, 3))  # each body's unit motor noise (a low-pass's memory)
+        # reference-state initialisation (a training option): states (M, 6), their omegas, share
+        self._reference_starts: tuple[np.ndarray, np.ndarray | None, float] | None = None
 
     def resized(self, n: int, omega_range: tuple[float, float] | None = None) -> SquatBatch:
         """A batch of ``n`` bodies with this batch's settings (and ``omega_range`` if given)."""
@@ -118,6 +120,30 @@ class SquatBatch:
                               for d in depths])
             self._pose_table = (depths, poses)
 
+    def set_reference_starts(self, states: np.ndarray, omegas: np.ndarray | None,
+                             share: float) -> None:
+        """Start a ``share`` of the new episodes from a state drawn uniformly from ``states``
+        ((M, 6): q, qd; e.g. a reference's rises) with the start noise, and with that state's
+        omega from ``omegas`` ((M,)) if the task is omega-conditioned: reference-state
+        initialisation (Peng et al. 2018, DeepMimic), a training option. ``share`` 0 (or never
+        calling this) leaves every body's random draws as they were."""
+        states = np.asarray(states, dtype=float)
+        if states.ndim != 2 or states.shape[1] != 6 or not len(states) \
+                or not np.isfinite(states).all():
+            raise ValueError(f"reference starts: need finite states of shape (M, 6), got "
+                             f"{states.shape}")
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"reference starts: share must be in [0, 1], got {share}")
+        if omegas is not None:
+            omegas = np.asarray(omegas, dtype=float)
+            if omegas.shape != (len(states),) or not ((0 <= omegas) & (omegas <= 1)).all():
+                raise ValueError(f"reference starts: need one omega in [0, 1] per state, got "
+                                 f"shape {omegas.shape}")
+        if self.omega_range is not None and omegas is None:
+            raise ValueError("reference starts: an omega-conditioned task needs each state's "
+                             "omega")
+        self._reference_starts = None if share == 0 else (states, omegas, float(share))
+
     def _start_pose(self, rng: np.random.Generator) -> np.ndarray:
         low, high = self.depth_range
         if low == high == self.start.depth:
@@ -130,13 +156,20 @@ class SquatBatch:
         """Start new episodes for the given bodies (noise drawn from each body's generator)."""
         indices = np.asarray(indices, dtype=int)
         s, qs, qds = self.start.noise_scale, [], []
+        ref = self._reference_starts
         for i in indices:  # each body's draws from its own generator, in this order
             rng = self.rngs[i]
-            qs.append(self._start_pose(rng) + rng.uniform(-s, s, 3))
-            qds.append(rng.uniform(-s, s, 3))
+            j = int(rng.integers(len(ref[0]))) if ref is not None and rng.random() < ref[2] \
+                else None
+            if j is None:
+                qs.append(self._start_pose(rng) + rng.uniform(-s, s, 3))
+                qds.append(rng.uniform(-s, s, 3))
+            else:
+                qs.append(ref[0][j, :3] + rng.uniform(-s, s, 3))
+                qds.append(ref[0][j, 3:] + rng.uniform(-s, s, 3))
             self.noise_state[i] = self.motor_noise.start(rng)
             if self.omega_range is not None:
-                self.omegas[i] = rng.uniform(*self.omega_range)
+                self.omegas[i] = rng.uniform(*self.omega_range) if j is None else ref[1][j]
         if len(indices):
             self.sim.set_state(indices, np.array(qs), np.array(qds))
         self.time[indices] = 0.0

@@ -79,7 +79,9 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
                steps: int | None, solver_kind: str = "per-omega",
                pool_radius: float | None = None, task: str | None = None,
                action_mean: str | None = None, use_sde: bool | None = None,
-               log_std_init: float | None = None, log_std_final: float | None = None
+               log_std_init: float | None = None, log_std_final: float | None = None,
+               reference_starts: str | Path | None = None,
+               reference_share: float | None = None,
                ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
     """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
     policy pool belongs to the per-omega solver only (0 for the conditioned one). ``task`` (a
@@ -116,6 +118,20 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
             solver = replace(solver, log_std_final=float(log_std_final))
         except ValueError as err:  # SolverConfig's own check
             raise OptionError(f"--log-std-final: {str(err).removeprefix('solver: ')}") from err
+    if reference_share is not None and reference_starts is None:
+        raise OptionError("--reference-share: give --reference-starts too")
+    if reference_starts is not None:
+        from squatsim.ppo.demonstrations import reference_states
+
+        try:
+            reference_states(reference_starts)  # a readable grid, before any work
+            solver = replace(solver, reference_starts=str(reference_starts),
+                             reference_share=solver.reference_share if reference_share is None
+                             else float(reference_share))
+        except (ValueError, FileNotFoundError, OSError) as err:
+            flag = "--reference-share" if "reference_share" in str(err) else \
+                "--reference-starts"
+            raise OptionError(f"{flag}: {str(err).removeprefix('solver: ')}") from err
     if solver_kind == "conditioned":
         pool_radius = 0.0
     elif pool_radius is None:

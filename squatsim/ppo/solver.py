@@ -62,10 +62,16 @@ class SolverConfig:
     #: end of training (None: PPO's learned log-std alone); the exploration noise is torque noise
     #: the body does not have, so a policy trained with it is optimal for a noisier body
     log_std_final: float | None = None
+    #: demonstrations, an option (issue 30): a noisy reference grid (``squatsim optimal
+    #: stochastic``) whose rises' states start ``reference_share`` of the training episodes
+    #: (reference-state initialisation, :mod:`squatsim.ppo.demonstrations`); None: plain PPO
+    reference_starts: str | None = None
+    reference_share: float = 0.5
 
     #: the fields added after records were first written, left out of a record at their defaults
     #: so that runs recorded before them resume
-    _LATER_FIELDS = ("action_mean", "use_sde", "log_std_final")
+    _LATER_FIELDS = ("action_mean", "use_sde", "log_std_final", "reference_starts",
+                     "reference_share")
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.n_steps < 1:
@@ -79,6 +85,9 @@ class SolverConfig:
                 -10 <= self.log_std_final <= self.log_std_init)):
             raise ValueError(f"solver: log_std_final must be in [-10, log_std_init] and without "
                              f"use_sde, got {self.log_std_final}")
+        if not 0.0 < self.reference_share <= 1.0:
+            raise ValueError(f"solver: reference_share must be in (0, 1], got "
+                             f"{self.reference_share}")
         if self.action_mean not in ACTION_MEANS:
             raise ValueError(f"solver: action_mean must be one of {', '.join(ACTION_MEANS)}, "
                              f"got {self.action_mean!r}")
@@ -186,6 +195,11 @@ def train_only(
     """:func:`train_policy` without the evaluation: (model, learning curve, wall time s)."""
     env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
                        **config.env_kwargs)
+    if config.reference_starts is not None:
+        from squatsim.ppo.demonstrations import reference_states
+
+        states, _ = reference_states(config.reference_starts, omega)
+        env.batch.set_reference_starts(states, None, config.reference_share)
     return _train_ppo(env, seed, config, save_path, progress)
 
 
@@ -212,6 +226,11 @@ def train_conditioned_policy(
     """
     env = make_vec_env(config.n_envs, seed=seed, full_info=False,
                        **conditioned_env_kwargs(config, omega_range))
+    if config.reference_starts is not None:
+        from squatsim.ppo.demonstrations import reference_states
+
+        states, omegas = reference_states(config.reference_starts, None, omega_range)
+        env.batch.set_reference_starts(states, omegas, config.reference_share)
     return _train_ppo(env, seed, config, save_path, progress)
 
 
