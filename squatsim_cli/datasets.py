@@ -50,12 +50,13 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                              "at an omega this close if it earns more of the unit's own reward "
                              "(default: preset's, 0.1; 0 = each unit's own policy)")
     parser.add_argument("--task", default="well-posed",
-                        choices=("well-posed", "thesis", "noisy", "noisy-rescaled"),
+                        choices=("well-posed", "thesis", "noisy", "noisy-rescaled",
+                                 "noisy-delivered"),
                         help="the task trained in: the well-posed task (default; "
                              "docs/deviations.md S14-S17), the thesis's as printed, the "
-                             "well-posed task on the noisy body (squatsim/SquatToStand-v2), or "
+                             "well-posed task on the noisy body (squatsim/SquatToStand-v2), "
                              "that with the terminal rewards x 0.1 (squatsim/SquatToStand-v3, "
-                             "S24)")
+                             "S24), or with the effort on the delivered torques (-v4, S25)")
     parser.add_argument("--action-mean", choices=("torque", "holding"), default=None,
                         help="the policy's mean action: torques (SB3's, the preset's) or "
                              "torques about the holding torque (docs/deviations.md R14)")

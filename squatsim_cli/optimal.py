@@ -632,9 +632,11 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="the noise's activation low-pass (default %(default)s s)")
     g.add_argument("--perturbation-gain", type=float, default=30.0,
                    help="the push's gain (eq. 12; default %(default)s)")
-    g.add_argument("--task", choices=("noisy", "noisy-rescaled"), default="noisy",
-                   help="the rewards: v2's (default), or v3's terminal rewards x 0.1 "
-                        "(squatsim/SquatToStand-v3, docs/deviations.md S24)")
+    g.add_argument("--task", choices=("noisy", "noisy-rescaled", "noisy-delivered"),
+                   default="noisy",
+                   help="the rewards: v2's (default), v3's terminal rewards x 0.1 "
+                        "(squatsim/SquatToStand-v3, docs/deviations.md S24), or v4's effort on "
+                        "the delivered torques (-v4, S25)")
     g.add_argument("--safety", choices=("com_x", "xcom_heel"), default="com_x",
                    help="what the safety term charges: the lean missing to 1.5 foot lengths "
                         "ahead of the MTP (default), or the extrapolated COM's margin to the heel "

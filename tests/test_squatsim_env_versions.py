@@ -19,6 +19,8 @@ _TASK_COMMON = {
     "success_speed": 0.1, "head_fail_fraction": 0.5, "time_limit": 8.0,
     # the safety measure became a setting later; every version measures the COM's lean
     "safety": "com_x", "safe_xcom_margin_feet": 1.0,
+    # what the effort charges became a setting later; v0-v3 charge the command
+    "effort_on": "command",
 }
 _PHYSICS_COMMON = {"frame_skip": 10, "perturbation_gain": 30.0, "joint_damping": 0.0,
                    "friction": None, "omega_range": None, "start_depth": 1.0,
@@ -49,6 +51,13 @@ FROZEN = {
         "physics": {**_PHYSICS_COMMON, "support": "foot", "backward_push": True,
                     "motor_noise": (0.02, 0.005, 0.04)},
         "zero_torque": (12, -39.87283379720765, "joint_limit", (0.01569706, 0.46780787)),
+    },
+    "squatsim/SquatToStand-v4": {
+        "task": {**_TASK_COMMON, "reward": "cost", "height_weight": 0.1, "effort_power": 2.0,
+                 "effort_on": "delivered"},
+        "physics": {**_PHYSICS_COMMON, "support": "foot", "backward_push": True,
+                    "motor_noise": (0.02, 0.005, 0.04)},
+        "zero_torque": (12, -321.73452297916793, "joint_limit", (0.01569706, 0.46780787)),
     },
 }
 
@@ -118,6 +127,31 @@ def test_v3_pays_v2s_running_rewards_and_a_tenth_of_its_terminal_one():
     np.testing.assert_allclose(v3[:, 2:], v2[:, 2:], rtol=0, atol=0)  # the same motion
     assert v2[-1, 1] != 0.0
     np.testing.assert_allclose(v3[:, 1], 0.1 * v2[:, 1], rtol=1e-12)  # terminal
+
+
+def test_v4_charges_the_delivered_torques_and_moves_as_v2():
+    """The same seeded rollout on v2 and v4, with an MTP command beyond what the foot can
+    deliver: the motion is the same; v4's effort is the delivered torques' (the MTP's clipped),
+    so it is smaller than v2's, and its other terms are v2's."""
+    runs = {}
+    for env_id in ("squatsim/SquatToStand-v2", "squatsim/SquatToStand-v4"):
+        env = _make(env_id)
+        env.reset(seed=11)
+        rows, delivered, terminated = [], [], False
+        while not terminated:  # the full MTP command, the knee and hip limp: 12 steps
+            _, reward, terminated, _, info = env.step(np.array([1.0, 0.0, 0.0], np.float32))
+            rows.append((info["reward_effort"], info["reward_safety"], info["reward_height"],
+                         *info["com"]))
+            delivered.append(env.batch.sim.delivered[0].copy())
+        runs[env_id] = np.array(rows), np.array(delivered)
+    (v2, _), (v4, d4) = runs["squatsim/SquatToStand-v2"], runs["squatsim/SquatToStand-v4"]
+    np.testing.assert_array_equal(v4[:, 1:], v2[:, 1:])  # the same motion and other terms
+    assert len(v4) == 12 and (d4[:, 0] < 0.2).all()  # the foot delivered a fifth at most
+    charged = slice(0, -1)  # the step that ends the episode pays no running reward
+    np.testing.assert_allclose(v4[charged, 0], -0.5 * (d4[charged] ** 2).mean(axis=1),
+                               rtol=1e-12)  # omega 0.5 x the mean squared delivered torque
+    np.testing.assert_allclose(v2[charged, 0], -0.5 / 3, rtol=1e-12)  # v2: the full command
+    assert (v4[charged, 0] > -0.5 * 0.2 ** 2).all()
 
 
 def test_the_class_default_is_the_latest_version_and_kwargs_override_a_version():

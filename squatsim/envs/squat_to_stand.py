@@ -99,6 +99,8 @@ class SquatToStandEnv(gym.Env):
     ``termination_reason`` and ``nonfinite``. No NaN ever leaves the env.
 
     ## Version History
+    * v4: v2 with the effort charged on the delivered torques (``effort_on="delivered"``,
+      docs/deviations.md S25): the MTP's after the foot support's clip, mean over the substeps.
     * v3: v2 with the terminal rewards x 0.1 (docs/deviations.md S24): standing up pays 100 and a
       fall ``-10 - 40 x`` the height missing, so the running costs weigh ten times as much.
     * v2: v1 on a noisy body (docs/deviations.md S21): each joint's torque gets Gaussian noise
@@ -141,6 +143,7 @@ class SquatToStandEnv(gym.Env):
         safety: str = "com_x",
         safe_xcom_margin_feet: float = 1.0,
         effort_power: float = 2.0,
+        effort_on: str = "command",
         height_weight: float = 0.1,
         support: str = "foot",
         friction: float | None = None,
@@ -167,7 +170,7 @@ class SquatToStandEnv(gym.Env):
             effort_scale=effort_scale, reward=reward, safe_com_x=safe_com_x,
             safe_com_x_feet=safe_com_x_feet, safety=safety,
             safe_xcom_margin_feet=safe_xcom_margin_feet,
-            effort_power=effort_power, height_weight=height_weight,
+            effort_power=effort_power, effort_on=effort_on, height_weight=height_weight,
             time_limit=time_limit, charge_last_step=charge_last_step,
             success_steps=success_steps,
         )

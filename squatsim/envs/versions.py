@@ -17,6 +17,9 @@ effective settings change. :data:`LATEST` is the version that ``squatsim.ENV_ID`
 - ``squatsim/SquatToStand-v3``: v2 with the terminal rewards x 0.1 (success 100, a fall -10 - 40 x
   the height missing), so that omega's running costs weigh ten times as much beside standing up
   (docs/deviations.md S24).
+- ``squatsim/SquatToStand-v4``: v2 with the effort charged on the torques the joints deliver:
+  the MTP's after the foot support's clip, so that a command the foot cannot deliver costs
+  nothing (docs/deviations.md S25).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from typing import Any
 
 from squatsim.physics.noise import NOISY_BODY
 from squatsim.physics.task import (
+    DELIVERED_EFFORT,
     RESCALED_TERMINAL,
     THESIS_PHYSICS,
     THESIS_TASK,
@@ -39,7 +43,7 @@ _COMMON: dict[str, Any] = {
     "perturbation_gain": 30.0, "frame_skip": 10, "time_limit": 8.0, "reset_noise_scale": 0.01,
     "start_depth": 1.0, "success_reward": 1000.0, "fail_base": -100.0, "fail_height": 400.0,
     "fail_abs_height": True, "effort_scale": 1.0, "joint_damping": 0.0,
-    "charge_last_step": False, "success_steps": 1,
+    "charge_last_step": False, "success_steps": 1, "effort_on": "command",
     "motor_noise_signal": 0.0, "motor_noise_floor": 0.0, "motor_noise_lowpass": 0.0,
 }
 
@@ -51,6 +55,8 @@ ENV_VERSIONS: dict[str, dict[str, Any]] = {
                                  **NOISY_BODY},
     "squatsim/SquatToStand-v3": {**_COMMON, **WELL_POSED_TASK, **WELL_POSED_PHYSICS,
                                  **NOISY_BODY, **RESCALED_TERMINAL},
+    "squatsim/SquatToStand-v4": {**_COMMON, **WELL_POSED_TASK, **WELL_POSED_PHYSICS,
+                                 **NOISY_BODY, **DELIVERED_EFFORT},
 }
 LATEST = "squatsim/SquatToStand-v1"
 

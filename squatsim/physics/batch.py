@@ -194,8 +194,9 @@ class SquatBatch:
         sim = self.sim
         com, vel = sim.com, sim.com_velocity
         com[diverged] = np.nan
+        charged = sim.delivered if self.task.config.effort_on == "delivered" else a
         reward, code, terms = self.task.evaluate(
-            sim.qpos, sim.qvel, com, vel, sim.head_height, a, self.time,
+            sim.qpos, sim.qvel, com, vel, sim.head_height, charged, self.time,
             None if self.omega_range is None else self.omegas,
             sim.lost_footing if sim.support == "foot" else None, self.passed)
         self.passed = np.where(terms["standing"], self.passed + 1, 0)

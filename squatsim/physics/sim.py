@@ -102,6 +102,9 @@ class BatchedSquatSim:
         # heel's and the toe's (N m of MTP torque left before the COP reaches that edge) and
         # the load (Fz, N); what a stochastic solver backs its constraints off by (foot only)
         self.support_slack = np.full((n, 3), np.nan)
+        # the normalised torques each joint delivered in the last step (the MTP's mean over the
+        # substeps after the support's clip; the others as commanded, noise included)
+        self.delivered = np.zeros((n, 3))
         self.diverged_steps = 0  # steps in which some copy blew up (MuJoCo's counts are reset)
         self._bind_views()
         self.forward()
@@ -182,6 +185,9 @@ class BatchedSquatSim:
         np.multiply(self._gear[:, 1:], self.ctrl[:, 1:], out=self._torque[:, 1:])  # held
         self.lost_footing[:] = False
         self.support_slack[:] = np.inf
+        self.delivered[:] = self.ctrl
+        if self.support == "foot":
+            self.delivered[:, 0] = 0.0  # summed over the substeps by _apply_support
         with np.errstate(divide="ignore", invalid="ignore"):  # the support's bounds and COP
             for k in range(self.frame_skip):
                 self._apply_perturbation()
@@ -191,6 +197,7 @@ class BatchedSquatSim:
                 mujoco.mj_subtreeVel(m, d)
         if self.support == "foot":
             self.ctrl[:, 0] = desired_mtp
+            self.delivered[:, 0] /= self.frame_skip
         return any(d.warning[k].number for k in _BAD_STATE)
 
     def _apply_support(self, demand: np.ndarray, last: bool = True) -> None:
@@ -222,6 +229,7 @@ class BatchedSquatSim:
         limit = self._gear[:, 0]
         tau = np.clip(demand, np.maximum(low, -limit), np.minimum(high, limit))
         self.ctrl[:, 0] = tau / limit
+        self.delivered[:, 0] += self.ctrl[:, 0]
         self.ground_force = fz0 + dfz * tau
         slack = self.support_slack
         np.minimum(slack[:, 0], high - demand, out=slack[:, 0])

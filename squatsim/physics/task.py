@@ -25,6 +25,9 @@ SAFE_COM_X_FEET = 1.5
 #: what the cost form's safety term measures: the COM's lean ahead of the MTP (the thesis's
 #: proxy), or the extrapolated COM's margin to the heel (Hof et al. 2005; deviation S23)
 SAFETY_MEASURES = ("com_x", "xcom_heel")
+#: what the effort term charges: the commanded torques, or the torques the joints deliver (the
+#: MTP's after the foot support's clip; docs/deviations.md S25)
+EFFORT_ON = ("command", "delivered")
 GRAVITY = 9.81
 
 
@@ -61,6 +64,7 @@ class TaskConfig:
     com_x_scale: float | None = None  # metres; None = the body's foot length (0.26 m)
     effort_scale: float = 1.0  # normalised torque norm (per joint, RMS) that costs 1 per step
     effort_power: float = 2.0  # 2: the square of eq. 13's norm (smooth, convex); 1: the norm
+    effort_on: str = "command"  # "delivered": the torques after the support's clip (S25)
     #: the step that ends an episode pays its running cost too (a what-if: the thesis's eq. 14,
     #: the default, pays only the terminal reward there, so the last torque of a rise is free)
     charge_last_step: bool = False
@@ -97,6 +101,8 @@ class TaskConfig:
             raise ValueError(f"height_weight must be a number >= 0, got {self.height_weight!r}")
         if self.effort_power not in (1.0, 2.0):
             raise ValueError(f"effort_power must be 1 or 2, got {self.effort_power}")
+        if self.effort_on not in EFFORT_ON:
+            raise ValueError(f"effort_on must be one of {EFFORT_ON}, got {self.effort_on!r}")
         if not self.effort_scale > 0:
             raise ValueError(f"effort_scale must be positive, got {self.effort_scale}")
         if not isinstance(self.charge_last_step, bool):
@@ -214,14 +220,20 @@ THESIS_PHYSICS = {"support": "thesis", "backward_push": False}
 #: The terminal rewards x 0.1 (docs/deviations.md S24): standing up pays 100 and a fall -10 -
 #: 40 x the height missing, so the running costs (4-27 a rise) weigh ten times as much beside them.
 RESCALED_TERMINAL = {"success_reward": 100.0, "fail_base": -10.0, "fail_height": 40.0}
+#: The effort charged on the delivered torques (docs/deviations.md S25): a command the foot
+#: cannot deliver moves nothing and costs nothing.
+DELIVERED_EFFORT = {"effort_on": "delivered"}
 #: Env keyword arguments of each named task (``--task`` of the commands that train or solve);
 #: "noisy" is the well-posed task on the noisy body (``squatsim/SquatToStand-v2``),
-#: "noisy-rescaled" the same with :data:`RESCALED_TERMINAL` (``squatsim/SquatToStand-v3``)
+#: "noisy-rescaled" the same with :data:`RESCALED_TERMINAL` (``squatsim/SquatToStand-v3``),
+#: "noisy-delivered" with :data:`DELIVERED_EFFORT` (``squatsim/SquatToStand-v4``)
 TASKS = {"well-posed": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS},
          "thesis": {**THESIS_TASK, **THESIS_PHYSICS},
          "noisy": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY},
          "noisy-rescaled": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY,
-                            **RESCALED_TERMINAL}}
+                            **RESCALED_TERMINAL},
+         "noisy-delivered": {**WELL_POSED_TASK, **WELL_POSED_PHYSICS, **NOISY_BODY,
+                             **DELIVERED_EFFORT}}
 
 
 def recorded_task(record: dict) -> TaskConfig:
