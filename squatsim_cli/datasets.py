@@ -427,6 +427,13 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
               f"{pm['total_torque']:.0f} N m s; reference {r['success_rate']:.3f}, "
               f"{r['mean_return']:.1f}, {rm['duration']:.2f} s, {rm['total_torque']:.0f} N m s; "
               f"return ratio {row['return_ratio']:.3f}")
+        pe, re_ = row["ppo_effort"], row["reference_effort"]
+        if pe["command_sq"] and re_["command_sq"]:
+            print("  mean squared command / applied torque (MTP, knee, hip): PPO "
+                  + " ".join(f"{c:.3f}/{a:.3f}" for c, a in zip(pe["command_sq"],
+                                                              pe["applied_sq"]))
+                  + "; reference " + " ".join(f"{c:.3f}/{a:.3f}" for c, a in
+                                              zip(re_["command_sq"], re_["applied_sq"])))
     for who, sp in result["spearman"].items():
         print(f"Spearman with omega, {who}: "
               + ", ".join(f"{k} {v:+.2f}" for k, v in sp.items()))

@@ -153,6 +153,20 @@ def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
     assert row["return_ratio"] == pytest.approx(row["ppo"]["mean_return"] /
                                                 record["mean_return"])
     assert all(np.isnan(v) for v in result["spearman"]["ppo"].values())  # one omega: no trend
+    # where the effort goes: the squared command per joint, and the applied torque's, which at
+    # the MTP the foot support can only cut (the knee's and hip's differ by the noise alone)
+    assert (row["ppo_effort"]["command_sq"] is None) == (row["ppo"]["success_rate"] == 0)
+    cmd, applied = (np.array(row["reference_effort"][k]) for k in ("command_sq", "applied_sq"))
+    assert cmd.shape == applied.shape == (3,) and (cmd > 0).all()
+    np.testing.assert_allclose(applied[1:], cmd[1:], rtol=0.05)
+    assert applied[0] <= cmd[0] * 1.05
+    ref_runs = closed_loop_rollouts(grid.controller(i), 0.5, s.start_noise, 256,
+                                    grid.manifest["eval_seed"], body=grid.body, task=task,
+                                    config=grid.config, motor_noise=s.motor_noise)
+    ok = np.flatnonzero(ref_runs.success)
+    assert len(ok) == 255  # the record's 0.996: the same draws
+    assert cmd[1] == pytest.approx(
+        np.mean([(ref_runs.command[k, :ref_runs.end_step[k], 1] ** 2).mean() for k in ok]))
     with pytest.raises(ValueError, match="no reference at omega 0.55"):
         judge_against_reference({0.55: tmp_path / "policy.zip"}, grid_path)
     assert judge_command(["--policy", "0.5", "--reference", str(grid_path),

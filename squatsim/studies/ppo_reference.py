@@ -8,7 +8,9 @@ torque-noise draws. Per omega: both judgements (success rate with its 95 % Wilso
 return with its 95 % interval) and execution metrics (rise duration, area, lean, margins, total
 torque: :func:`~squatsim.optimal.noisy_reference.execution_metrics`), the ratio of the mean
 returns and the two bars: success >= 0.95 and a mean return within 5 % of the reference's. A
-policy above the reference says the reference is not optimal.
+policy above the reference says the reference is not optimal. Where each one's effort goes
+(:func:`effort_breakdown`: the squared command and applied torque per joint) comes from the
+reference's controller replayed on the same draws.
 """
 
 from __future__ import annotations
@@ -40,6 +42,23 @@ def policy_controller(policy: Policy, omega: float | None = None):
         return np.asarray(policy(obs), dtype=float)
 
     return controller
+
+
+def effort_breakdown(runs, torque_limits) -> dict:
+    """Where a controller's effort goes, over its successful rises: per joint (MTP, knee, hip)
+    the mean over the steps of the squared normalised command and of the squared normalised
+    torque the body applied (at each step's last substep: after the noise and, at the MTP, the
+    foot support's clip). A command well above the applied torque is paid for (the effort term
+    charges the command) and moves nothing."""
+    command, applied = [], []
+    for e in np.flatnonzero(runs.success):
+        steps = int(runs.end_step[e])
+        command.append((runs.command[e, :steps] ** 2).mean(axis=0))
+        applied.append(((runs.torque[e, :steps] / np.asarray(torque_limits)) ** 2).mean(axis=0))
+    if not command:
+        return {"command_sq": None, "applied_sq": None}
+    return {"command_sq": np.mean(command, axis=0).tolist(),
+            "applied_sq": np.mean(applied, axis=0).tolist()}
 
 
 def check_trained_task(env_kwargs: dict, reference: str | Path, where: str) -> None:
@@ -82,10 +101,17 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
                                     stochastic.start_noise, episodes, seed, body=grid.body,
                                     task=task, config=grid.config,
                                     motor_noise=stochastic.motor_noise)
+        reference_runs = closed_loop_rollouts(grid.controller(i), task.omega,
+                                              stochastic.start_noise, episodes, seed,
+                                              body=grid.body, task=task, config=grid.config,
+                                              motor_noise=stochastic.motor_noise)
         ppo, ref = judge(runs), record["judged"]
         ratio = ppo["mean_return"] / ref["mean_return"]
         rows.append({"omega": task.omega, "policy": str(path), "ppo": ppo, "reference": ref,
                      "ppo_metrics": execution_metrics(runs), "reference_metrics": record["metrics"],
+                     "ppo_effort": effort_breakdown(runs, grid.body.torque_limits),
+                     "reference_effort": effort_breakdown(reference_runs,
+                                                          grid.body.torque_limits),
                      "return_ratio": ratio,
                      "success_bar": ppo["success_rate"] >= MIN_SUCCESS,
                      "return_bar": ratio >= RETURN_SHARE,
