@@ -8,8 +8,7 @@ import pytest
 
 from squatsim.envs.vec_env import make_vec_env
 from squatsim.envs.versions import version_kwargs
-from squatsim.optimal.noisy_reference import ReferenceGrid
-from squatsim.ppo.demonstrations import reference_states
+from squatsim.optimal.noisy_reference import ReferenceGrid, reference_states
 from squatsim.ppo.presets import OptionError, run_config
 from squatsim.ppo.solver import SolverConfig, train_conditioned_policy
 

@@ -487,3 +487,27 @@ class ReferenceGrid:
         return StochasticSolution(
             nominal, controller, (backoff or BackOff.zero(nominal.steps)).at(nominal.steps),
             history, time.process_time() - began)
+
+
+def reference_states(grid_path: str | Path, omega: float | None = None,
+                     omega_range: tuple[float, float] = (0.0, 1.0)
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The nominal states (q, qd) of a reference grid's rises, each but the last (standing) of
+    a rise, with their rise's omega: ``(states (M, 6), omegas (M,))``; PPO's demonstrations
+    (reference-state initialisation, Peng et al. 2018, DeepMimic; docs/deviations.md R16).
+    With ``omega``: the rise of the grid omega nearest to it; without: every rise with its
+    omega in ``omega_range``."""
+    grid = ReferenceGrid.open(grid_path)
+    if omega is not None:
+        chosen = [grid.nearest(float(omega))]
+    else:
+        low, high = omega_range
+        chosen = [i for i, w in enumerate(grid.omegas) if low - 1e-9 <= w <= high + 1e-9]
+        if not chosen:
+            raise ValueError(f"{grid.path}: no reference rise with omega in [{low}, {high}]")
+    states, omegas = [], []
+    for i in chosen:
+        rise = grid.controller(i).reference[:-1]
+        states.append(rise)
+        omegas.append(np.full(len(rise), float(grid.omegas[i])))
+    return np.concatenate(states), np.concatenate(omegas)

@@ -121,7 +121,7 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
     if reference_share is not None and reference_starts is None:
         raise OptionError("--reference-share: give --reference-starts too")
     if reference_starts is not None:
-        from squatsim.ppo.demonstrations import reference_states
+        from squatsim.optimal.noisy_reference import reference_states
 
         try:
             reference_states(reference_starts)  # a readable grid, before any work

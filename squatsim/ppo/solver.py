@@ -64,7 +64,8 @@ class SolverConfig:
     log_std_final: float | None = None
     #: demonstrations, an option (issue 30): a noisy reference grid (``squatsim optimal
     #: stochastic``) whose rises' states start ``reference_share`` of the training episodes
-    #: (reference-state initialisation, :mod:`squatsim.ppo.demonstrations`); None: plain PPO
+    #: (reference-state initialisation,
+    #: :func:`~squatsim.optimal.noisy_reference.reference_states`); None: plain PPO
     reference_starts: str | None = None
     reference_share: float = 0.5
 
@@ -196,7 +197,7 @@ def train_only(
     env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
                        **config.env_kwargs)
     if config.reference_starts is not None:
-        from squatsim.ppo.demonstrations import reference_states
+        from squatsim.optimal.noisy_reference import reference_states
 
         states, _ = reference_states(config.reference_starts, omega)
         env.batch.set_reference_starts(states, None, config.reference_share)
@@ -227,7 +228,7 @@ def train_conditioned_policy(
     env = make_vec_env(config.n_envs, seed=seed, full_info=False,
                        **conditioned_env_kwargs(config, omega_range))
     if config.reference_starts is not None:
-        from squatsim.ppo.demonstrations import reference_states
+        from squatsim.optimal.noisy_reference import reference_states
 
         states, omegas = reference_states(config.reference_starts, None, omega_range)
         env.batch.set_reference_starts(states, omegas, config.reference_share)
