@@ -402,10 +402,21 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                         help="a policy and the omega it was trained for (repeat)")
     parser.add_argument("--reference", type=Path, required=True,
                         help="a noisy reference grid (squatsim optimal stochastic)")
+    parser.add_argument("--motor-noise", type=float, nargs=3, default=None,
+                        metavar=("C", "SD", "SECONDS"),
+                        help="judge both on a body with this torque noise instead of the grid's: "
+                             "SD per unit of command, SD at zero command (of the limit), low-pass "
+                             "(s); e.g. 0.02 0.06 0 for noise the size of PPO's exploration")
     options.add_out(parser, Path("runs/ppo-judged.json"), what="JSON file")
     args = parser.parse_args(argv)
     from plumbing.files import write_json_atomic
+    from squatsim.physics.noise import MotorNoise
     from squatsim.studies.ppo_reference import check_trained_task, judge_against_reference
+
+    try:
+        noise = None if args.motor_noise is None else MotorNoise(*args.motor_noise)
+    except ValueError as err:
+        parser.error(f"--motor-noise: {err}")
 
     try:
         for root in args.templates:
@@ -414,7 +425,7 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
                 solver = json.loads(manifest.read_text()).get("config", {}).get("solver", {})
                 check_trained_task(solver.get("env_kwargs", {}), args.reference, str(manifest))
         policies = _judged_policies(args.templates, args.policy)
-        result = judge_against_reference(policies, args.reference)
+        result = judge_against_reference(policies, args.reference, noise)
     except (ValueError, FileNotFoundError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

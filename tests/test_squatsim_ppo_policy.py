@@ -167,6 +167,16 @@ def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
     assert len(ok) == 255  # the record's 0.996: the same draws
     assert cmd[1] == pytest.approx(
         np.mean([(ref_runs.command[k, :ref_runs.end_step[k], 1] ** 2).mean() for k in ok]))
+    # another body's noise: the grid's own noise given explicitly repeats the record; noise the
+    # size of PPO's exploration (SD 0.06 of the limits, white) fells most of the reference's rises
+    from squatsim.physics.noise import MotorNoise
+
+    same = judge_against_reference({0.5: tmp_path / "policy.zip"}, grid_path, s.motor_noise)
+    assert same["rows"][0]["reference"] == record and same["rows"][0]["ppo"] == row["ppo"]
+    loud = judge_against_reference({0.5: tmp_path / "policy.zip"}, grid_path,
+                                   MotorNoise(0.02, 0.06, 0.0))
+    assert loud["motor_noise"] == {"signal": 0.02, "floor": 0.06, "lowpass": 0.0}
+    assert loud["rows"][0]["reference"]["success_rate"] < 0.5
     with pytest.raises(ValueError, match="no reference at omega 0.55"):
         judge_against_reference({0.55: tmp_path / "policy.zip"}, grid_path)
     assert judge_command(["--policy", "0.5", "--reference", str(grid_path),

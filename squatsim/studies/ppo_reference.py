@@ -16,7 +16,7 @@ reference's controller replayed on the same draws.
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,7 @@ from squatsim.envs.rollout import Policy, load_policy, observes_omega
 from squatsim.optimal.noisy_reference import ReferenceGrid, execution_metrics, metric_spearman
 from squatsim.optimal.stochastic import judge
 from squatsim.optimal.tracking import closed_loop_rollouts
+from squatsim.physics.noise import MotorNoise
 from squatsim.physics.task import RESOLVED_PER_BODY, TaskConfig, recorded_task, same_rewards
 
 #: the bars of issue 30, section 1
@@ -74,14 +75,17 @@ def check_trained_task(env_kwargs: dict, reference: str | Path, where: str) -> N
                          f"the reference {grid.path}: {'; '.join(differ) or 'the safety target'}")
 
 
-def judge_against_reference(policies: dict[float, str | Path], reference: str | Path) -> dict:
+def judge_against_reference(policies: dict[float, str | Path], reference: str | Path,
+                            motor_noise: MotorNoise | None = None) -> dict:
     """Per omega of ``policies`` (omega -> a PPO ``.zip``, per-omega or omega-conditioned; each
     omega must be one of the grid's), the policy's and the reference's judgement on the grid's
-    evaluation seeds."""
+    evaluation seeds. With ``motor_noise`` both are judged on a body with that noise instead of
+    the grid's (the reference's controller replayed; its record then does not apply)."""
     grid = ReferenceGrid.open(reference)
     manifest = grid.manifest
     episodes, seed = int(manifest["eval_episodes"]), int(manifest["eval_seed"])
     stochastic = grid.stochastic
+    noise = stochastic.motor_noise if motor_noise is None else motor_noise
     rows = []
     for omega, path in sorted(policies.items()):
         if not any(abs(omega - w) < 1e-9 for w in grid.omegas):
@@ -100,15 +104,18 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
         runs = closed_loop_rollouts(controller, task.omega,
                                     stochastic.start_noise, episodes, seed, body=grid.body,
                                     task=task, config=grid.config,
-                                    motor_noise=stochastic.motor_noise)
+                                    motor_noise=noise)
         reference_runs = closed_loop_rollouts(grid.controller(i), task.omega,
                                               stochastic.start_noise, episodes, seed,
                                               body=grid.body, task=task, config=grid.config,
-                                              motor_noise=stochastic.motor_noise)
-        ppo, ref = judge(runs), record["judged"]
+                                              motor_noise=noise)
+        ppo = judge(runs)
+        ref = record["judged"] if motor_noise is None else judge(reference_runs)
+        ref_metrics = record["metrics"] if motor_noise is None else execution_metrics(
+            reference_runs)
         ratio = ppo["mean_return"] / ref["mean_return"]
         rows.append({"omega": task.omega, "policy": str(path), "ppo": ppo, "reference": ref,
-                     "ppo_metrics": execution_metrics(runs), "reference_metrics": record["metrics"],
+                     "ppo_metrics": execution_metrics(runs), "reference_metrics": ref_metrics,
                      "ppo_effort": effort_breakdown(runs, grid.body.torque_limits),
                      "reference_effort": effort_breakdown(reference_runs,
                                                           grid.body.torque_limits),
@@ -121,6 +128,7 @@ def judge_against_reference(policies: dict[float, str | Path], reference: str | 
     spearman = {"ppo": metric_spearman(w, [r["ppo_metrics"] for r in rows]),
                 "reference": metric_spearman(w, [r["reference_metrics"] for r in rows])}
     return {"reference": str(grid.path), "episodes": episodes, "eval_seed": seed,
+            "motor_noise": asdict(noise),
             "bars": {"success": MIN_SUCCESS, "return_share": RETURN_SHARE}, "rows": rows,
             "spearman": spearman}
 
