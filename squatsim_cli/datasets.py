@@ -411,7 +411,7 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     args = parser.parse_args(argv)
     from plumbing.files import write_json_atomic
     from squatsim.physics.noise import MotorNoise
-    from squatsim.studies.ppo_reference import check_trained_task, judge_against_reference
+    from squatsim.studies.ppo_reference import judge_against_reference
 
     try:
         noise = None if args.motor_noise is None else MotorNoise(*args.motor_noise)
@@ -419,12 +419,7 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
         parser.error(f"--motor-noise: {err}")
 
     try:
-        for root in args.templates:
-            manifest = root / "manifest.json"
-            if manifest.is_file():
-                solver = json.loads(manifest.read_text()).get("config", {}).get("solver", {})
-                check_trained_task(solver.get("env_kwargs", {}), args.reference, str(manifest))
-        policies = _judged_policies(args.templates, args.policy)
+        policies = _judged_policies(args.templates, args.policy, args.reference)
         result = judge_against_reference(policies, args.reference, noise)
     except (ValueError, FileNotFoundError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
@@ -452,11 +447,14 @@ def judge(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     return 0
 
 
-def _judged_policies(datasets: list[Path], specs: list[str]) -> dict[float, Path]:
-    """omega -> policy file from ``--templates`` folders and ``--policy OMEGA=ZIP`` values."""
+def _judged_policies(datasets: list[Path], specs: list[str], reference: Path
+                     ) -> dict[float, Path]:
+    """omega -> policy file from ``--templates`` folders (each trained with the ``reference``
+    grid's rewards) and ``--policy OMEGA=ZIP`` values."""
     import json
 
     from squatsim.ppo.units import Unit, policy_dir
+    from squatsim.studies.ppo_reference import check_trained_task
 
     policies: dict[float, Path] = {}
     for root in datasets:
@@ -464,6 +462,8 @@ def _judged_policies(datasets: list[Path], specs: list[str]) -> dict[float, Path
         if not manifest.is_file():
             raise ValueError(f"{manifest}: no template dataset here (squatsim ppo templates)")
         config = json.loads(manifest.read_text()).get("config", {})
+        check_trained_task(config.get("solver", {}).get("env_kwargs", {}), reference,
+                           str(manifest))
         conditioned = config.get("solver_kind", "per-omega") == "conditioned"
         for omega in config.get("omegas", []):
             unit = Unit(None if conditioned else float(omega), 1, 0)

@@ -1,6 +1,7 @@
 """Reference-state initialisation (demonstrations, an option of issue 30): a share of the
 training episodes starts from the noisy reference's states, and plain PPO's draws are untouched."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -9,8 +10,9 @@ import pytest
 from squatsim.envs.vec_env import make_vec_env
 from squatsim.envs.versions import version_kwargs
 from squatsim.optimal.noisy_reference import ReferenceGrid, reference_states
+from squatsim.physics.batch import SquatBatch
 from squatsim.ppo.presets import OptionError, run_config
-from squatsim.ppo.solver import SolverConfig, train_conditioned_policy
+from squatsim.ppo.solver import SolverConfig, train_conditioned_policy, train_only
 
 GRID = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
 V2 = version_kwargs("squatsim/SquatToStand-v2")
@@ -72,7 +74,7 @@ def test_reference_starts_refuse_bad_input():
         run_config("smoke", None, None, None, reference_starts=GRID, reference_share=0.0)
 
 
-def test_a_training_with_reference_starts_runs_and_records_them():
+def test_a_training_with_reference_starts_runs_and_records_them(monkeypatch):
     _, _, solver, _ = run_config("smoke", None, None, 512, "conditioned", task="noisy",
                                  reference_starts=GRID, reference_share=0.25)
     assert (solver.reference_starts, solver.reference_share) == (str(GRID), 0.25)
@@ -82,3 +84,15 @@ def test_a_training_with_reference_starts_runs_and_records_them():
     config = SolverConfig(**{**solver.__dict__, "n_envs": 4, "n_steps": 32, "batch_size": 64})
     model, curve, _ = train_conditioned_policy(0, config)
     assert model.num_timesteps >= 512 and curve
+    # the per-omega solver starts from its nearest grid omega's rise alone
+    seen = {}
+    original = SquatBatch.set_reference_starts
+
+    def spy(self, states, omegas, share):
+        seen.update(states=states, omegas=omegas, share=share)
+        return original(self, states, omegas, share)
+
+    monkeypatch.setattr(SquatBatch, "set_reference_starts", spy)
+    train_only(0.47, 0, replace(config, total_steps=128))
+    np.testing.assert_array_equal(seen["states"], reference_states(GRID, omega=0.5)[0])
+    assert seen["omegas"] is None and seen["share"] == 0.25

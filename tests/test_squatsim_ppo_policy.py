@@ -183,6 +183,34 @@ def test_ppo_judge_meets_the_references_own_noise_draws(tmp_path):
                           "--out", str(tmp_path / "j.json")]) == 2
 
 
+def test_effort_breakdown_averages_each_successful_rises_steps():
+    """The squared command and applied torque (normalised by the limits) per joint, averaged over
+    each successful rise's own steps, then over the rises; a failed rise and the steps after a
+    rise's end do not count."""
+    from types import SimpleNamespace
+
+    from squatsim.studies.ppo_reference import effort_breakdown
+
+    command = np.zeros((3, 4, 3))
+    torque = np.zeros((3, 4, 3))
+    command[0, :2] = [[1.0, 0.5, 0.0], [1.0, 0.5, 0.2]]  # rise 0: 2 steps, MTP clipped to 0.25
+    torque[0, :2] = [[100.0, 250.0, 0.0], [100.0, 250.0, 100.0]]
+    command[1, :4] = 0.1  # rise 1: 4 steps, delivered as commanded
+    torque[1, :4] = [40.0, 50.0, 50.0]
+    command[2], torque[2] = 9.0, 9.0  # rise 2 fell: left out
+    command[0, 2:], torque[0, 2:] = 7.0, 7.0  # after rise 0's end: left out
+    runs = SimpleNamespace(success=np.array([True, True, False]), end_step=np.array([2, 4, 4]),
+                           command=command, torque=torque)
+    out = effort_breakdown(runs, (400.0, 500.0, 500.0))
+    np.testing.assert_allclose(out["command_sq"], [(1.0 + 0.01) / 2, (0.25 + 0.01) / 2,
+                                                   (0.02 + 0.01) / 2])
+    np.testing.assert_allclose(out["applied_sq"], [(0.0625 + 0.01) / 2, (0.25 + 0.01) / 2,
+                                                   (0.02 + 0.01) / 2])
+    none = effort_breakdown(SimpleNamespace(success=np.array([False]), end_step=np.array([4]),
+                                            command=command[:1], torque=torque[:1]), (1, 1, 1))
+    assert none == {"command_sq": None, "applied_sq": None}
+
+
 def test_the_judges_spearman_is_the_grids_own_summary():
     """``metric_spearman`` (what ``ppo judge`` reports per omega) on the committed grid's records
     repeats the grid's committed Spearman line."""

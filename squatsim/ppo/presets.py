@@ -125,13 +125,14 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
 
         try:
             reference_states(reference_starts)  # a readable grid, before any work
-            solver = replace(solver, reference_starts=str(reference_starts),
-                             reference_share=solver.reference_share if reference_share is None
-                             else float(reference_share))
         except (ValueError, FileNotFoundError, OSError) as err:
-            flag = "--reference-share" if "reference_share" in str(err) else \
-                "--reference-starts"
-            raise OptionError(f"{flag}: {str(err).removeprefix('solver: ')}") from err
+            raise OptionError(f"--reference-starts: {err}") from err
+        share = solver.reference_share if reference_share is None else float(reference_share)
+        try:
+            solver = replace(solver, reference_starts=str(reference_starts),
+                             reference_share=share)
+        except ValueError as err:  # SolverConfig's own check
+            raise OptionError(f"--reference-share: {str(err).removeprefix('solver: ')}") from err
     if solver_kind == "conditioned":
         pool_radius = 0.0
     elif pool_radius is None:

@@ -196,11 +196,6 @@ def train_only(
     """:func:`train_policy` without the evaluation: (model, learning curve, wall time s)."""
     env = make_vec_env(config.n_envs, seed=seed, full_info=False, omega=omega,
                        **config.env_kwargs)
-    if config.reference_starts is not None:
-        from squatsim.optimal.noisy_reference import reference_states
-
-        states, _ = reference_states(config.reference_starts, omega)
-        env.batch.set_reference_starts(states, None, config.reference_share)
     return _train_ppo(env, seed, config, save_path, progress)
 
 
@@ -227,11 +222,6 @@ def train_conditioned_policy(
     """
     env = make_vec_env(config.n_envs, seed=seed, full_info=False,
                        **conditioned_env_kwargs(config, omega_range))
-    if config.reference_starts is not None:
-        from squatsim.optimal.noisy_reference import reference_states
-
-        states, omegas = reference_states(config.reference_starts, None, omega_range)
-        env.batch.set_reference_starts(states, omegas, config.reference_share)
     return _train_ppo(env, seed, config, save_path, progress)
 
 
@@ -253,6 +243,15 @@ def _train_ppo(
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     torch.set_num_threads(1)
+    if config.reference_starts is not None:  # demonstrations: the env's own omega or range
+        from squatsim.optimal.noisy_reference import reference_states
+
+        conditioned = env.batch.omega_range
+        states, omegas = reference_states(config.reference_starts,
+                                          None if conditioned else env.omega,
+                                          conditioned or (0.0, 1.0))
+        env.batch.set_reference_starts(states, omegas if conditioned else None,
+                                       config.reference_share)
     curriculum = _Curriculum(env, config)
 
     class ScaledReward(VecEnvWrapper):

@@ -49,8 +49,8 @@ def effort_breakdown(runs, torque_limits) -> dict:
     """Where a controller's effort goes, over its successful rises: per joint (MTP, knee, hip)
     the mean over the steps of the squared normalised command and of the squared normalised
     torque the body applied (at each step's last substep: after the noise and, at the MTP, the
-    foot support's clip). A command well above the applied torque is paid for (the effort term
-    charges the command) and moves nothing."""
+    foot support's clip). A command well above the applied torque moves nothing, and v0-v3's
+    effort term charges it all the same."""
     command, applied = [], []
     for e in np.flatnonzero(runs.success):
         steps = int(runs.end_step[e])
