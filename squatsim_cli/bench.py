@@ -24,7 +24,9 @@ cost of rendering, as frames/s at 480x480.
 
 Raw physics = ``mj_step`` on the same single-body model with the same frame skip, no Python per
 substep, no perturbation and no foot support; the target is vector env >= 80 % of it per env
-step. The rows are timed in interleaved rounds and each keeps its best (the machine drifts).
+step, printed for each ``--n-envs``. The vector env's model has no geoms (they are only drawn:
+no mass, no contact), so the raw step of such a model is a second baseline beside it. The rows
+are timed in interleaved rounds and each keeps its best (the machine drifts).
 
 Rendering: the env's plain ``render()`` (MuJoCo's scene from the model's camera, no decoration)
 is the baseline; against it the rollout renderer of ``squatsim.envs.render`` without and with the
@@ -95,23 +97,27 @@ def _bench_physics(args: argparse.Namespace) -> None:
     kwargs = {**version_kwargs(args.env_id), "frame_skip": fs}
     rng = np.random.default_rng(0)
 
-    model = build_model(REFERENCE_BODY)
-    data = mujoco.MjData(model)
     q0 = squat_pose(REFERENCE_BODY, 2.0, 1.9)
 
-    def raw():
-        data.qpos[:] = q0
-        data.qvel[:] = 0
-        for k in range(n):
-            data.ctrl[:] = 0.3
-            mujoco.mj_step(model, data, nstep=fs)
-            if k % 50 == 0:
-                data.qpos[:] = q0
-                data.qvel[:] = 0
+    def raw_of(model):
+        data = mujoco.MjData(model)
+
+        def raw():
+            data.qpos[:] = q0
+            data.qvel[:] = 0
+            for k in range(n):
+                data.ctrl[:] = 0.3
+                mujoco.mj_step(model, data, nstep=fs)
+                if k % 50 == 0:
+                    data.qpos[:] = q0
+                    data.qvel[:] = 0
+        return raw
 
     env = SquatToStandEnv(**kwargs)
     single_actions = rng.uniform(-1, 1, (max(1, n // 10), 3)).astype(np.float32)
-    rows = [(f"raw mj_step (1 body, frame skip {fs})", raw, n),
+    physics_only = "raw mj_step, no geoms (as the vector env's model)"
+    rows = [(f"raw mj_step (1 body, frame skip {fs})", raw_of(build_model(REFERENCE_BODY)), n),
+            (physics_only, raw_of(build_model(REFERENCE_BODY, visual=False)), n),
             ("single env (gymnasium step)", lambda: _single(env, single_actions),
              len(single_actions))]
     for n_envs in args.n_envs:
@@ -131,15 +137,17 @@ def _bench_physics(args: argparse.Namespace) -> None:
     for _ in range(args.repeats):
         for label, fn, steps in rows:
             best[label] = max(best[label], _rate(fn, steps, repeats=1))
-    raw_rate = best[rows[0][0]]
+    raw_rate, bare_rate = best[rows[0][0]], best[physics_only]
     print(f"{args.env_id}, best of {args.repeats} interleaved rounds")
-    print(f"{'what':48s} {'env steps/s':>12s} {'vs raw':>8s}")
+    print(f"{'what':48s} {'env steps/s':>12s} {'vs raw':>8s} {'vs no geoms':>12s}")
     for label, rate in best.items():
-        print(f"{label:48s} {rate:12,.0f} {rate / raw_rate:8.2f}")
-    best_vec = max(rate for label, rate in best.items() if label.startswith("vector"))
-    verdict = "meets" if best_vec >= VECTOR_TARGET * raw_rate else "misses"
-    print(f"target: vector env >= {VECTOR_TARGET:.2f} x raw per env step -> "
-          f"{best_vec / raw_rate:.2f} ({verdict})")
+        print(f"{label:48s} {rate:12,.0f} {rate / raw_rate:8.2f} {rate / bare_rate:12.2f}")
+    for n_envs in args.n_envs:
+        rate = max(best[label] for label in best if label.startswith(f"vector env, {n_envs} "))
+        verdict = "meets" if rate >= VECTOR_TARGET * raw_rate else "misses"
+        print(f"target: vector env >= {VECTOR_TARGET:.2f} x raw per env step, {n_envs} envs -> "
+              f"{rate / raw_rate:.2f} ({verdict}; {rate / bare_rate:.2f} x the raw step of a "
+              f"model without geoms)")
 
 
 def _single(env, actions) -> None:

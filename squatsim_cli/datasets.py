@@ -69,6 +69,13 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                         help="cap the policy's log standard deviation on a line from its "
                              "initial value down to this at the end of training (default: no "
                              "cap, PPO's learned value)")
+    parser.add_argument("--log-std-schedule", choices=("learned", "anneal", "fixed"),
+                        default=None,
+                        help="with --log-std-final: 'learned' (default) caps PPO's learned "
+                             "log-std on a line over the training; 'anneal' learns it until the "
+                             "curriculum reaches the full squat, then sets it on a line from "
+                             "there to the final value, the learning rate scaled with the SD; "
+                             "'fixed' is 'anneal' with the log-std never learned (docs R17)")
     parser.add_argument("--reference-starts", type=Path, default=None, metavar="GRID",
                         help="demonstrations, an option: start a share of the training "
                              "episodes from the states of this noisy reference grid's rises "
@@ -91,7 +98,8 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
             show_progress=not args.quiet, solver=args.solver, pool_radius=args.pool_radius,
             task=args.task, action_mean=args.action_mean, use_sde=args.sde,
             log_std_init=args.log_std_init, log_std_final=args.log_std_final,
-            reference_starts=args.reference_starts, reference_share=args.reference_share)
+            reference_starts=args.reference_starts, reference_share=args.reference_share,
+            log_std_schedule=args.log_std_schedule)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

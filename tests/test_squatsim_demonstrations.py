@@ -70,7 +70,7 @@ def test_reference_starts_refuse_bad_input():
         run_config("smoke", None, None, None, reference_starts="nowhere")
     with pytest.raises(OptionError, match="--reference-share: give --reference-starts too"):
         run_config("smoke", None, None, None, reference_share=0.5)
-    with pytest.raises(OptionError, match="--reference-share: reference_share must be in"):
+    with pytest.raises(OptionError, match="--reference-share: must be in"):
         run_config("smoke", None, None, None, reference_starts=GRID, reference_share=0.0)
 
 

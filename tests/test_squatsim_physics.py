@@ -141,3 +141,24 @@ def test_nonfinite_state_is_a_flagged_failure_and_no_nan_leaves(bad):
     assert info["nonfinite"] and info["termination_reason"] == "nonfinite"
     assert np.all(np.isfinite(obs)) and np.isfinite(reward)
     assert all(np.all(np.isfinite(v)) for v in info.values() if not isinstance(v, str))
+
+
+
+@pytest.mark.parametrize("support", ["foot", "thesis"])
+def test_a_model_without_its_drawing_steps_exactly_as_the_drawn_one(support):
+    """The geoms are only drawn (no mass, no contact): the physics-only model that a batched
+    simulator of several bodies steps by default gives the drawn model's motion, bit for bit."""
+    n = 16
+    sims = [BatchedSquatSim(n, support=support, visual=visual) for visual in (True, False)]
+    assert sims[0].model.ngeom > 0 and sims[1].model.ngeom == 0
+    start = squat_pose(REFERENCE_BODY, 1.6, 1.5) + np.random.default_rng(5).uniform(-0.1, 0.1,
+                                                                                  (n, 3))
+    actions = np.random.default_rng(6).uniform(-0.6, 0.6, (40, n, 3))
+    runs = []
+    for sim in sims:
+        sim.set_state(slice(None), start, 0.0)
+        sim.forward()
+        runs.append([np.hstack([sim.qpos, sim.qvel, sim.com, sim.torque, sim.support_slack])
+                     for a in actions if sim.step(a) is not None])
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+    assert not BatchedSquatSim(4).visual and BatchedSquatSim(1).visual  # the defaults

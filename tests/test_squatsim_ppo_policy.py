@@ -276,3 +276,46 @@ def test_the_exploration_noise_cap_falls_to_its_final_value_and_is_recorded():
         SolverConfig(log_std_init=-2.0, log_std_final=-1.0)
     with pytest.raises(ValueError, match="without use_sde"):
         SolverConfig(log_std_final=-3.0, use_sde=True)
+
+
+def _schedule_run(schedule: str, curriculum_start: float):
+    """A 256-step training with ``schedule`` from log-std -1 to -3: (model, curve)."""
+    config = SolverConfig(log_std_init=-1.0, log_std_final=-3.0, log_std_schedule=schedule,
+                          curriculum_start=curriculum_start, total_steps=256, n_envs=4,
+                          n_steps=16, batch_size=64, eval_episodes=2)
+    model, result = train_policy(0.5, 0, config)
+    return model, result.learning_curve
+
+
+@pytest.mark.parametrize("schedule", ["anneal", "fixed"])
+def test_a_log_std_schedule_falls_on_its_line_from_the_full_squat_with_the_step_size(schedule):
+    """From the full squat (here the first rollout) the log-std is set on a line down to the
+    final value at the last step and no longer learned, and the learning rate falls with the SD."""
+    model, curve = _schedule_run(schedule, curriculum_start=1.0)
+    # rollouts start at 0, 64, 128, 192 of 256 steps: the line's values there
+    assert [c["log_std"] for c in curve] == pytest.approx([-1.0, -1.5, -2.0, -2.5])
+    np.testing.assert_allclose(model.policy.log_std.detach().numpy(), -3.0)  # at the end
+    assert not model.policy.log_std.requires_grad
+    # the last update ran at log-std -2.5: the step size is exp(-1.5) of the configured one
+    assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(3e-4 * np.exp(-1.5))
+
+
+def test_before_the_full_squat_anneal_learns_the_log_std_and_fixed_holds_it():
+    learned, _ = _schedule_run("anneal", curriculum_start=0.3)  # never reaches the full squat
+    held, _ = _schedule_run("fixed", curriculum_start=0.3)
+    values = learned.policy.log_std.detach().numpy()
+    assert learned.policy.log_std.requires_grad and not np.allclose(values, -1.0)
+    assert values.min() > -1.5  # PPO's own updates, not the line
+    np.testing.assert_array_equal(held.policy.log_std.detach().numpy(), -1.0)
+    assert learned.policy.optimizer.param_groups[0]["lr"] == pytest.approx(3e-4)
+
+
+def test_a_log_std_schedule_needs_a_final_value_and_is_recorded():
+    with pytest.raises(ValueError, match="'anneal' needs log_std_final"):
+        SolverConfig(log_std_schedule="anneal")
+    with pytest.raises(ValueError, match="log_std_schedule must be one of"):
+        SolverConfig(log_std_final=-3.0, log_std_schedule="cosine")
+    config = SolverConfig(log_std_final=-3.0, log_std_schedule="anneal")
+    assert config.to_dict()["log_std_schedule"] == "anneal"
+    assert "log_std_schedule" not in SolverConfig(log_std_final=-3.0).to_dict()
+    assert SolverConfig.from_dict(config.to_dict()) == config

@@ -177,7 +177,9 @@ def test_side_by_side_composes_panels_with_a_gap():
 
 
 def test_a_batched_sim_renders_any_of_its_bodies():
-    sim = BatchedSquatSim(3)
+    with pytest.raises(ValueError, match="without its drawing"):  # by default it has no geoms
+        RolloutRenderer(BatchedSquatSim(3))
+    sim = BatchedSquatSim(3, visual=True)
     sim.qpos[:] = squat_pose(REFERENCE_BODY, 1.2, 1.1)
     sim.qpos[2] = 0.0  # body 2 stands
     sim.forward()

@@ -8,6 +8,8 @@ from squatsim.envs.squat_to_stand import SquatToStandEnv
 from squatsim.envs.vec_env import make_vec_env
 
 KW = dict(omega=0.6, time_limit=1.0)
+LEAN_END = {"terminal_observation", "TimeLimit.truncated", "success", "termination_reason",
+            "nonfinite"}
 
 
 def _dummy(n, seed):
@@ -37,9 +39,11 @@ def test_vector_env_equals_single_envs(full_info):
                 np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
                 assert a["termination_reason"] == b["termination_reason"]
                 assert a["success"] == b["success"]
-            if full_info or done:
+            if full_info:
                 np.testing.assert_array_equal(a["com"], b["com"])
                 assert a["reward_effort"] == b["reward_effort"]
+            else:  # lean: only what SB3 and the training's monitor read
+                assert set(a) == (LEAN_END if done else set())
     assert n_done >= n
 
 

@@ -79,6 +79,9 @@ class RolloutRenderer:
     ) -> None:
         if not 0 <= index < sim.n:
             raise ValueError(f"index must be in [0, {sim.n}), got {index}")
+        if not getattr(sim, "visual", True):
+            raise ValueError("this simulator was built without its drawing (visual=False): "
+                             "make it with BatchedSquatSim(..., visual=True) to render it")
         if width < 16 or height < 16:
             raise ValueError(f"frame size must be at least 16x16, got {width}x{height}")
         self.sim, self.index = sim, index

@@ -20,9 +20,10 @@ from squatsim.physics.task import RUNNING
 class SquatVecEnv(VecEnv):
     """``n_envs`` bodies stepped in one process with one ``mj_step`` per physics substep.
 
-    ``full_info=False`` skips the per-step info dicts of running envs (their reward terms, COM
-    and torque) and keeps only what SB3 needs (``terminal_observation``, success, reason) —
-    faster for training; the default gives each env the single env's info.
+    ``full_info=False`` skips the info dicts' reward terms, COM and torque and keeps only what
+    SB3 and the training's monitor need: running envs get ``{}``, finished ones
+    ``terminal_observation``, ``TimeLimit.truncated``, ``success``, ``termination_reason`` and
+    ``nonfinite``; faster for training. The default gives each env the single env's info.
     """
 
     def __init__(self, n_envs: int, seed: int | None = None, full_info: bool = True,
@@ -73,8 +74,8 @@ class SquatVecEnv(VecEnv):
             infos = batch.infos(info, code, range(self.num_envs))
         else:
             infos = [{} for _ in range(self.num_envs)]
-            for i, d in zip(finished, batch.infos(info, code, finished)):
-                infos[i] = d
+            for i in finished:
+                infos[i] = batch.ending(int(code[i]))
         if len(finished):
             for i in finished:
                 infos[i]["terminal_observation"] = obs[i].copy()

@@ -155,23 +155,20 @@ class SquatBatch:
     def reset(self, indices: np.ndarray | list[int]) -> None:
         """Start new episodes for the given bodies (noise drawn from each body's generator)."""
         indices = np.asarray(indices, dtype=int)
-        s, qs, qds = self.start.noise_scale, [], []
-        ref = self._reference_starts
-        for i in indices:  # each body's draws from its own generator, in this order
+        s, ref = self.start.noise_scale, self._reference_starts
+        states = np.empty((len(indices), 6))  # q, qd of each new episode
+        for row, i in zip(states, indices):  # each body's draws from its own generator, in order
             rng = self.rngs[i]
             j = int(rng.integers(len(ref[0]))) if ref is not None and rng.random() < ref[2] \
                 else None
-            if j is None:
-                qs.append(self._start_pose(rng) + rng.uniform(-s, s, 3))
-                qds.append(rng.uniform(-s, s, 3))
-            else:
-                qs.append(ref[0][j, :3] + rng.uniform(-s, s, 3))
-                qds.append(ref[0][j, 3:] + rng.uniform(-s, s, 3))
+            row[:3] = self._start_pose(rng) if j is None else ref[0][j, :3]
+            row[3:] = 0.0 if j is None else ref[0][j, 3:]
+            row += rng.uniform(-s, s, 6)  # the angles' noise, then the velocities'
             self.noise_state[i] = self.motor_noise.start(rng)
             if self.omega_range is not None:
                 self.omegas[i] = rng.uniform(*self.omega_range) if j is None else ref[1][j]
         if len(indices):
-            self.sim.set_state(indices, np.array(qs), np.array(qds))
+            self.sim.set_state(indices, states[:, :3], states[:, 3:])
         self.time[indices] = 0.0
         self.passed[indices] = 0
         self.sim.forward()
@@ -181,6 +178,8 @@ class SquatBatch:
         if self.omega_range is not None:
             parts.append(self.omegas[:, None])
         obs = np.concatenate(parts, axis=1).astype(np.float32)
+        if np.isfinite(obs).all():  # the common case, a tenth of nan_to_num's cost
+            return obs
         return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -210,14 +209,20 @@ class SquatBatch:
     ) -> list[dict]:
         """Gymnasium ``info`` dicts (NaN-free) of the bodies in ``which``."""
         which = np.asarray(which, dtype=int)
-        rows = {k: np.nan_to_num(v[which]) for k, v in info.items()}  # only the rows asked for
+        rows = {k: v[which] for k, v in info.items()}  # only the rows asked for
+        rows = {k: (v if np.isfinite(v).all() else np.nan_to_num(v)) for k, v in rows.items()}
         rows = {k: (v if v.ndim > 1 else v.tolist()) for k, v in rows.items()}
         out = []
         for j, i in enumerate(which):
             d = {k: v[j] for k, v in rows.items()}
             if code[i] != RUNNING:
-                reason = TERMINATION_REASONS[code[i]]
-                d.update(success=reason == "success", termination_reason=reason,
-                         nonfinite=reason == "nonfinite")
+                d.update(SquatBatch.ending(int(code[i])))
             out.append(d)
         return out
+
+    @staticmethod
+    def ending(code: int) -> dict:
+        """The ``info`` entries of an episode that ended with termination ``code``."""
+        reason = TERMINATION_REASONS[code]
+        return {"success": reason == "success", "termination_reason": reason,
+                "nonfinite": reason == "nonfinite"}

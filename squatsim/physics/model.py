@@ -52,8 +52,10 @@ def build_spec(
     timestep: float = TIMESTEP,
     joint_damping: float = 0.0,
     spacing: float = 2.0,
+    visual: bool = True,
 ) -> mujoco.MjSpec:
-    """MjSpec of ``n_copies`` bodies side by side (along y), each pinned at its own MTP joint."""
+    """MjSpec of ``n_copies`` bodies side by side (along y), each pinned at its own MTP joint;
+    ``visual=False`` leaves out every geom (see :func:`build_model`)."""
     if n_copies < 1:
         raise ValueError(f"n_copies must be >= 1, got {n_copies}")
     spec = mujoco.MjSpec()
@@ -69,10 +71,11 @@ def build_spec(
 
     _add_looks(spec)
     world = spec.worldbody
-    world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 2 * n_copies + 8, _FLOOR_QUAD],
-        material="floor", contype=0, conaffinity=0,
-    )
+    if visual:
+        world.add_geom(
+            name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[8, 2 * n_copies + 8, _FLOOR_QUAD], material="floor", contype=0, conaffinity=0,
+        )
     world.add_light(
         name="sun", pos=[0, -3, 4], dir=[0, 0.6, -0.8],
         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
@@ -81,15 +84,18 @@ def build_spec(
         name="side", pos=[0.0, -3.2, 0.95 * body.height / 1.75], xyaxes=[1, 0, 0, 0, 0, 1],
     )
     marker = world.add_body(name="com_marker", mocap=True, pos=[0, -0.15, 1.0])
-    marker.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.035, 0, 0], rgba=[0.9, 0.1, 0.1, 1],
-        contype=0, conaffinity=0, group=1,
-    )
+    if visual:
+        marker.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.035, 0, 0], rgba=[0.9, 0.1, 0.1, 1],
+            contype=0, conaffinity=0, group=1,
+        )
     for i in range(n_copies):
         prefix = "" if n_copies == 1 else f"b{i}_"
         origin = (0.0, i * spacing, 0.0)
-        _add_floor_marks(world, body, prefix, origin)
-        _add_body_copy(spec, body, prefix=prefix, origin=origin, damping=joint_damping)
+        if visual:
+            _add_floor_marks(world, body, prefix, origin)
+        _add_body_copy(spec, body, prefix=prefix, origin=origin, damping=joint_damping,
+                       visual=visual)
     return spec
 
 
@@ -143,7 +149,8 @@ def _add_floor_marks(world, body: BodyModel, prefix: str, origin: tuple) -> None
 
 
 def _add_body_copy(
-    spec: mujoco.MjSpec, body: BodyModel, prefix: str, origin: tuple, damping: float
+    spec: mujoco.MjSpec, body: BodyModel, prefix: str, origin: tuple, damping: float,
+    visual: bool = True,
 ) -> None:
     parent = spec.worldbody
     pos = np.array(origin, dtype=float)
@@ -158,7 +165,8 @@ def _add_body_copy(
             axis=list(_JOINT_AXES[joint]),
             damping=damping, limited=mujoco.mjtLimited.mjLIMITED_FALSE,
         )
-        _DRAW[k](b, body, prefix)
+        if visual:
+            _DRAW[k](b, body, prefix)
         if k == 2:
             b.add_site(name=f"{prefix}head_top", pos=[seg.end[0], 0.0, seg.end[1]],
                        size=[0.02, 0, 0])
@@ -238,9 +246,12 @@ def _draw_hat(b, body: BodyModel, prefix: str) -> None:
 _DRAW = (_draw_shank_foot, _draw_thigh, _draw_hat)
 
 
-def build_model(body: BodyModel = REFERENCE_BODY, n_copies: int = 1, **kwargs) -> mujoco.MjModel:
-    """Compiled model of ``n_copies`` bodies (see :func:`build_spec`)."""
-    return build_spec(body, n_copies, **kwargs).compile()
+def build_model(body: BodyModel = REFERENCE_BODY, n_copies: int = 1, visual: bool = True,
+                **kwargs) -> mujoco.MjModel:
+    """Compiled model of ``n_copies`` bodies (see :func:`build_spec`). ``visual=False`` leaves
+    out every geom: they have no mass and no contact, so the dynamics are the same, and MuJoCo's
+    kinematics no longer places them every step (for simulators that never render)."""
+    return build_spec(body, n_copies, visual=visual, **kwargs).compile()
 
 
 def reference_xml_path() -> Path:

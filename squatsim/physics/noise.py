@@ -89,7 +89,9 @@ class MotorNoise:
         with a low-pass, ``state`` (n, 3) is each body's unit noise, advanced in place."""
         if not self.active:
             return command
-        e = np.stack([rng.standard_normal(command.shape[1]) for rng in rngs])
+        e = np.empty((len(rngs), command.shape[1]))
+        for row, rng in zip(e, rngs):  # in place: a third of the cost of stacking new arrays
+            rng.standard_normal(out=row)
         a = self.carry(dt)
         if a > 0:
             if state is None:

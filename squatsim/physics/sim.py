@@ -33,7 +33,7 @@ _JOINT_SIGNS = np.array([1.0, -1.0, 1.0])  # hinge axes +y, -y, +y: forward tilt
 #: the attributes :meth:`BatchedSquatSim._bind_views` makes: views into MuJoCo's data, rebuilt
 #: after unpickling rather than pickled
 _VIEWS = ("qpos", "qvel", "ctrl", "_segment_origin", "_segment_com", "_root_linvel",
-          "_push_force", "_qfrc_passive", "_qfrc_bias")
+          "_push_force", "_qfrc_passive", "_qfrc_bias", "_force")
 
 _BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
               mujoco.mjtWarning.mjWARN_BADQACC)
@@ -54,6 +54,7 @@ class BatchedSquatSim:
         support: str = "foot",
         friction: float | None = None,
         backward_push: bool = True,
+        visual: bool | None = None,
     ) -> None:
         if frame_skip < 1:
             raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
@@ -66,7 +67,11 @@ class BatchedSquatSim:
             raise ValueError(f"friction must be positive or None, got {friction}")
         self.perturbation_gain = float(perturbation_gain)
         self.friction, self.backward_push = friction, bool(backward_push)
-        self.model = build_model(body, n, timestep=timestep, joint_damping=joint_damping)
+        # the drawing's geoms only where the simulator can be rendered (by default one body: a
+        # single env renders, a vector env never does); without them a step costs less
+        self.visual = n == 1 if visual is None else bool(visual)
+        self.model = build_model(body, n, visual=self.visual, timestep=timestep,
+                                 joint_damping=joint_damping)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.nq = 3
@@ -88,6 +93,15 @@ class BatchedSquatSim:
         self._weight = _JOINT_SIGNS * self._subtree_mass / self._chain_mass
         self._neg_weight = -self._weight
         self._tilt_map_t = np.array(TILT_MAP).T
+        # the centripetal COM acceleration is -sum_k rate_k^2 link_k / chain, with segment k's
+        # link vector m_k rel_k - m_(k+1) rel_(k+1) (m: subtree masses, rel: COM from joint):
+        # as a map from the squared tilt rates to each segment's weight on its rel
+        sub = self._subtree_mass[0]
+        links = np.diag(sub) - np.diag(sub[1:], 1)
+        self._centripetal_map = -links / self._chain_mass
+        self._limit = self._gear[:, 0].copy()
+        self._neg_limit = -self._limit
+        self._slack_now = np.empty((n, 3))  # one substep's support slack, before the minimum
         self._torque = np.zeros((n, 3))  # the joints' torques (the MTP's is the floor's)
         # the mass matrix's right-hand sides: the forces, then unit MTP torques; the solutions
         self._rhs = np.zeros((2, m.nv))
@@ -123,6 +137,7 @@ class BatchedSquatSim:
         self._push_force = d.xfrc_applied[rows].reshape(n, 3, 6)[..., 0]
         self._qfrc_passive = d.qfrc_passive.reshape(n, 3)
         self._qfrc_bias = d.qfrc_bias.reshape(n, 3)
+        self._force = self._rhs[0].reshape(n, 3)  # the forces' right-hand side, written in place
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -204,40 +219,47 @@ class BatchedSquatSim:
         """Clip the MTP torque ``demand`` (N m; the knee's and hip's held in ``_torque``) to what
         the foot can deliver in this state (see module doc); the read-outs only the step's
         ``last`` substep leaves (shear without friction, the centre of pressure) are computed
-        there alone."""
+        there alone. Written for few numpy calls: at 64 bodies each costs more than its
+        arithmetic."""
         if self.support != "foot":
             return
-        n, chain = self.n, self._chain_mass
+        chain = self._chain_mass
         rel = self._segment_com - self._segment_origin  # (n, 3, 2): segment COMs from joints (x, z)
-        jac_x, jac_z = self._weight * rel[..., 1], self._neg_weight * rel[..., 0]  # d(COM)/dq
-        # COM acceleration at zero joint acceleration (centripetal): each segment's link vector
-        moment = self._subtree_mass[..., None] * rel
-        link = moment.copy()
-        link[:, :-1] -= moment[:, 1:]
-        tilt_rate = self.qvel @ self._tilt_map_t
-        acc0 = -(tilt_rate[..., None] ** 2 * link).sum(1) / chain  # (n, 2)
-        push = self.perturbation * chain / self.body.mass
-        force = self._rhs[0].reshape(n, 3)
-        np.add(self._torque, push[:, None] * jac_x, out=force)
+        # weight * rel: d(COM z)/dq is -weight * rel_x, d(COM x)/dq is weight * rel_z
+        weighted = self._weight[..., None] * rel
+        jac_x = weighted[..., 1]
+        # COM acceleration at zero joint acceleration (centripetal): the squared tilt rates
+        # weigh each segment's COM offset (the sum over the link vectors rearranged)
+        centripetal = np.square(self.qvel @ self._tilt_map_t) @ self._centripetal_map  # (n, 3)
+        push = self.perturbation * (chain / self.body.mass)
+        force = self._force
+        np.multiply(jac_x, push[:, None], out=force)
+        force += self._torque
         force += self._qfrc_passive
         force -= self._qfrc_bias
         mujoco.mj_solveM(self.model, self.data, self._qacc, self._rhs)
-        qacc = self._qacc.reshape(2, n, 3)
-        fz0 = chain * (GRAVITY + acc0[:, 1] + (jac_z * qacc[0]).sum(1))
-        dfz = chain * (jac_z * qacc[1]).sum(1)
+        qacc = self._qacc.reshape(2, self.n, 3)
+        # Fz = chain (g + centripetal z - sum weight rel_x qacc), qacc linear in the MTP torque
+        vertical = np.einsum("nj,nj->n", centripetal, rel[..., 1])
+        along = np.einsum("nj,knj->kn", weighted[..., 0], qacc)  # (2, n): forces, unit MTP
+        fz0 = chain * (GRAVITY + vertical - along[0])
+        dfz = -chain * along[1]
         low, high = _support_bounds(fz0, dfz, self.body.heel_x, self.body.toe_x)
-        limit = self._gear[:, 0]
-        tau = np.clip(demand, np.maximum(low, -limit), np.minimum(high, limit))
-        self.ctrl[:, 0] = tau / limit
-        self.delivered[:, 0] += self.ctrl[:, 0]
+        tau = np.minimum(np.maximum(demand, np.maximum(low, self._neg_limit)),
+                         np.minimum(high, self._limit))
+        mtp = tau / self._limit
+        self.ctrl[:, 0] = mtp
+        self.delivered[:, 0] += mtp
         self.ground_force = fz0 + dfz * tau
-        slack = self.support_slack
-        np.minimum(slack[:, 0], high - demand, out=slack[:, 0])
-        np.minimum(slack[:, 1], demand - low, out=slack[:, 1])
-        np.minimum(slack[:, 2], self.ground_force, out=slack[:, 2])
+        slack = self._slack_now
+        np.subtract(high, demand, out=slack[:, 0])
+        np.subtract(demand, low, out=slack[:, 1])
+        slack[:, 2] = self.ground_force
+        np.minimum(self.support_slack, slack, out=self.support_slack)
         self.lost_footing |= self.ground_force < 0
         if self.friction is not None or last:
-            acc_x = acc0[:, 0] + (jac_x * (qacc[0] + qacc[1] * tau[:, None])).sum(1)
+            acc_x = np.einsum("nj,nj->n", centripetal, rel[..., 0]) + np.einsum(
+                "nj,nj->n", jac_x, qacc[0] + qacc[1] * tau[:, None])
             self.shear = chain * acc_x - push
         if self.friction is not None:
             self.lost_footing |= np.abs(self.shear) > self.friction * self.ground_force
@@ -319,7 +341,9 @@ def support_bounds(
 def _support_bounds(fz0: np.ndarray, dfz: np.ndarray, heel_x: float,
                     toe_x: float) -> tuple[np.ndarray, np.ndarray]:
     """:func:`support_bounds` without its floating-point error state (the caller's)."""
-    high = -heel_x * fz0 / (1.0 + heel_x * dfz)
-    low = -toe_x * fz0 / (1.0 + toe_x * dfz)
-    empty = ~(low <= high)
-    return np.where(empty, 0.0, low), np.where(empty, 0.0, high)
+    edges = np.array([[toe_x], [heel_x]])
+    low, high = fz0 * -edges / (1.0 + edges * dfz)
+    possible = low <= high
+    if possible.all():
+        return low, high
+    return np.where(possible, low, 0.0), np.where(possible, high, 0.0)

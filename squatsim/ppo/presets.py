@@ -75,6 +75,18 @@ def validate_options(omegas: Sequence[float], trials: int, workers: int, backend
         raise OptionError(f"--out: {out} is not writable ({reason})")
 
 
+def _replaced(solver: SolverConfig, option: str, **changes) -> SolverConfig:
+    """``solver`` with ``changes``; SolverConfig's own check of them becomes a one-line
+    :class:`OptionError` that names ``option``."""
+    try:
+        return replace(solver, **changes)
+    except ValueError as err:
+        message = str(err).removeprefix("solver: ")
+        for field in changes:
+            message = message.removeprefix(f"{field} ")
+        raise OptionError(f"{option}: {message}") from err
+
+
 def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
                steps: int | None, solver_kind: str = "per-omega",
                pool_radius: float | None = None, task: str | None = None,
@@ -82,6 +94,7 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
                log_std_init: float | None = None, log_std_final: float | None = None,
                reference_starts: str | Path | None = None,
                reference_share: float | None = None,
+               log_std_schedule: str | None = None,
                ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
     """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
     policy pool belongs to the per-omega solver only (0 for the conditioned one). ``task`` (a
@@ -102,11 +115,7 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
     if task is not None:
         solver = replace(solver, env_kwargs={**TASKS[task], **solver.env_kwargs})
     if action_mean is not None:
-        try:
-            solver = replace(solver, action_mean=action_mean)
-        except ValueError as err:  # SolverConfig's own check
-            raise OptionError(f"--action-mean: {str(err).removeprefix('solver: action_mean ')}"
-                              ) from err
+        solver = _replaced(solver, "--action-mean", action_mean=action_mean)
     if use_sde is not None:
         solver = replace(solver, use_sde=bool(use_sde))
     if log_std_init is not None:
@@ -114,10 +123,9 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
             raise OptionError(f"--log-std-init: must be in [-10, 2], got {log_std_init!r}")
         solver = replace(solver, log_std_init=float(log_std_init))
     if log_std_final is not None:
-        try:
-            solver = replace(solver, log_std_final=float(log_std_final))
-        except ValueError as err:  # SolverConfig's own check
-            raise OptionError(f"--log-std-final: {str(err).removeprefix('solver: ')}") from err
+        solver = _replaced(solver, "--log-std-final", log_std_final=float(log_std_final))
+    if log_std_schedule is not None:
+        solver = _replaced(solver, "--log-std-schedule", log_std_schedule=log_std_schedule)
     if reference_share is not None and reference_starts is None:
         raise OptionError("--reference-share: give --reference-starts too")
     if reference_starts is not None:
@@ -128,11 +136,8 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
         except (ValueError, FileNotFoundError, OSError) as err:
             raise OptionError(f"--reference-starts: {err}") from err
         share = solver.reference_share if reference_share is None else float(reference_share)
-        try:
-            solver = replace(solver, reference_starts=str(reference_starts),
-                             reference_share=share)
-        except ValueError as err:  # SolverConfig's own check
-            raise OptionError(f"--reference-share: {str(err).removeprefix('solver: ')}") from err
+        solver = _replaced(solver, "--reference-share", reference_starts=str(reference_starts),
+                           reference_share=share)
     if solver_kind == "conditioned":
         pool_radius = 0.0
     elif pool_radius is None:

@@ -28,6 +28,8 @@ from squatsim.seeds import derived_seed
 
 #: the policy's action means (:attr:`SolverConfig.action_mean`)
 ACTION_MEANS = ("torque", "holding")
+#: how the policy's log-std moves during training (:attr:`SolverConfig.log_std_schedule`)
+LOG_STD_SCHEDULES = ("learned", "anneal", "fixed")
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,13 @@ class SolverConfig:
     #: end of training (None: PPO's learned log-std alone); the exploration noise is torque noise
     #: the body does not have, so a policy trained with it is optimal for a noisier body
     log_std_final: float | None = None
+    #: how the log-std moves (R17): "learned" (PPO's updates, under the cap ``log_std_final`` if
+    #: set); "anneal" (PPO's until the curriculum reaches the full squat, then no longer learned:
+    #: a line from its value there down to ``log_std_final`` at the last step, the learning rate
+    #: scaled with the standard deviation, so that an update moves the mean by as many SDs as
+    #: when the fall began); "fixed" (never learned: ``log_std_init`` until the full squat, then
+    #: the same line)
+    log_std_schedule: str = "learned"
     #: demonstrations, an option (issue 30): a noisy reference grid (``squatsim optimal
     #: stochastic``) whose rises' states start ``reference_share`` of the training episodes
     #: (reference-state initialisation,
@@ -72,7 +81,7 @@ class SolverConfig:
     #: the fields added after records were first written, left out of a record at their defaults
     #: so that runs recorded before them resume
     _LATER_FIELDS = ("action_mean", "use_sde", "log_std_final", "reference_starts",
-                     "reference_share")
+                     "reference_share", "log_std_schedule")
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.n_steps < 1:
@@ -86,6 +95,12 @@ class SolverConfig:
                 -10 <= self.log_std_final <= self.log_std_init)):
             raise ValueError(f"solver: log_std_final must be in [-10, log_std_init] and without "
                              f"use_sde, got {self.log_std_final}")
+        if self.log_std_schedule not in LOG_STD_SCHEDULES:
+            raise ValueError(f"solver: log_std_schedule must be one of "
+                             f"{', '.join(LOG_STD_SCHEDULES)}, got {self.log_std_schedule!r}")
+        if self.log_std_schedule != "learned" and self.log_std_final is None:
+            raise ValueError(f"solver: log_std_schedule {self.log_std_schedule!r} needs "
+                             f"log_std_final")
         if not 0.0 < self.reference_share <= 1.0:
             raise ValueError(f"solver: reference_share must be in (0, 1], got "
                              f"{self.reference_share}")
@@ -287,26 +302,44 @@ def _train_ppo(
                 curve.append({"steps": self.num_timesteps,
                               "wall_time": round(time.perf_counter() - t0, 3),
                               "episodes": len(succ), "mean_return": float(np.mean(rets)),
-                              "success_rate": rate, "start_depth": curriculum.depth})
+                              "success_rate": rate, "start_depth": curriculum.depth,
+                              "log_std": round(float(self.model.policy.log_std.mean()), 4)})
                 curriculum.update(rate)
             self.finished = []
             if progress is not None:
                 progress(self.num_timesteps, config.total_steps)
 
         def _on_rollout_start(self) -> None:
-            self._cap_log_std()
+            self._set_log_std()
 
         def _on_training_end(self) -> None:
-            self._cap_log_std()
+            self._set_log_std()
 
-        def _cap_log_std(self) -> None:
-            """The exploration noise's cap (``log_std_final``) where training has got to: each
+        def _set_log_std(self) -> None:
+            """The exploration noise where training has got to (``log_std_final``): each
             rollout is sampled, and the trained policy left, under it."""
-            if config.log_std_final is not None:
+            if config.log_std_final is None:
+                return
+            log_std = self.model.policy.log_std
+            if config.log_std_schedule == "learned":  # a cap on a line over the whole training
                 done = min(1.0, self.num_timesteps / config.total_steps)
                 cap = config.log_std_init + done * (config.log_std_final - config.log_std_init)
                 with torch.no_grad():
-                    self.model.policy.log_std.clamp_(max=cap)
+                    log_std.clamp_(max=cap)
+                return
+            if anneal["from"] is None and curriculum.depth >= 1.0:  # the full squat: the fall
+                anneal["from"] = self.num_timesteps                  # starts from here
+                anneal["start"] = log_std.detach().clone()
+                log_std.requires_grad_(False)
+            if anneal["from"] is None:
+                return
+            done = min(1.0, (self.num_timesteps - anneal["from"])
+                       / max(1, config.total_steps - anneal["from"]))
+            start = anneal["start"]
+            with torch.no_grad():
+                log_std.copy_(start + done * (config.log_std_final - start))
+            anneal["learning_rate"] = config.learning_rate * float(
+                torch.exp((log_std - start).mean()))
 
     torch.manual_seed(seed)
     arch = list(config.net_arch)
@@ -324,6 +357,11 @@ def _train_ppo(
     )
     # no log folder: SB3's default logger makes an empty /tmp/SB3-* folder for every model
     model.set_logger(Logger(folder=None, output_formats=[]))
+    anneal: dict = {"from": None, "start": None, "learning_rate": config.learning_rate}
+    if config.log_std_schedule != "learned":  # the schedule sets the log-std and the step size
+        model.lr_schedule = lambda _progress: anneal["learning_rate"]
+        if config.log_std_schedule == "fixed":
+            model.policy.log_std.requires_grad_(False)
     model.learn(config.total_steps, callback=Monitor())
     wall = time.perf_counter() - t0
     if save_path is not None:
@@ -397,6 +435,7 @@ def write_learning_curve(path: str | Path, curve: list[dict]) -> Path:
     """The learning curve as CSV (one row per PPO rollout)."""
     from plumbing.files import write_rows
 
-    fields = ["steps", "wall_time", "episodes", "mean_return", "success_rate", "start_depth"]
+    fields = ["steps", "wall_time", "episodes", "mean_return", "success_rate", "start_depth",
+              "log_std"]
     return write_rows(path, curve, fields)
 

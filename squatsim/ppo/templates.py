@@ -142,6 +142,7 @@ def generate_templates(
     log_std_final: float | None = None,
     reference_starts: str | Path | None = None,
     reference_share: float | None = None,
+    log_std_schedule: str | None = None,
 ) -> dict:
     """Run every unfinished unit; returns a summary. Options are checked before any work.
 
@@ -149,8 +150,8 @@ def generate_templates(
     (one omega-conditioned training per trial, evaluated at every omega). ``pool_radius``
     (per-omega only; default the preset's) sets the policy pool; 0 turns it off. ``task``
     names the task trained in (:data:`squatsim.physics.task.TASKS`; ``None``: the env's defaults);
-    ``action_mean``, ``use_sde``, ``log_std_init``, ``log_std_final``, ``reference_starts``
-    and ``reference_share`` override the preset's :class:`SolverConfig` fields.
+    ``action_mean``, ``use_sde``, ``log_std_init``, ``log_std_final``, ``reference_starts``,
+    ``reference_share`` and ``log_std_schedule`` override the preset's :class:`SolverConfig` fields.
     """
     from tqdm import tqdm
 
@@ -162,7 +163,7 @@ def generate_templates(
                                                          solver_kind, pool_radius, task,
                                                          action_mean, use_sde, log_std_init,
                                                          log_std_final, reference_starts,
-                                                         reference_share)
+                                                         reference_share, log_std_schedule)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
     seeding = prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)
