@@ -57,9 +57,10 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                              "well-posed task on the noisy body (squatsim/SquatToStand-v2), "
                              "that with the terminal rewards x 0.1 (squatsim/SquatToStand-v3, "
                              "S24), or with the effort on the delivered torques (-v4, S25)")
-    parser.add_argument("--action-mean", choices=("torque", "holding"), default=None,
-                        help="the policy's mean action: torques (SB3's, the preset's) or "
-                             "torques about the holding torque (docs/deviations.md R14)")
+    parser.add_argument("--action-mean", choices=("torque", "holding", "support"), default=None,
+                        help="the policy's mean action: torques (SB3's, the preset's), "
+                             "torques about the holding torque (docs/deviations.md R14), or an "
+                             "MTP torque inside the foot support's bounds (R18)")
     parser.add_argument("--sde", action="store_true", default=None,
                         help="gSDE exploration (state-dependent noise) instead of SB3's")
     parser.add_argument("--log-std-init", type=float, default=None,

@@ -319,3 +319,48 @@ def test_a_log_std_schedule_needs_a_final_value_and_is_recorded():
     assert config.to_dict()["log_std_schedule"] == "anneal"
     assert "log_std_schedule" not in SolverConfig(log_std_final=-3.0).to_dict()
     assert SolverConfig.from_dict(config.to_dict()) == config
+
+
+def test_the_policys_support_bounds_are_the_simulators():
+    """support_bounds_torch, from the chain's equations, gives the simulator's clip bounds of
+    the MTP torque for the same state, knee and hip torques and push (one substep)."""
+    from squatsim.physics.model import squat_pose
+    from squatsim.ppo.policy import support_bounds_torch
+
+    n, rng = 32, np.random.default_rng(0)
+    sim = BatchedSquatSim(n, frame_skip=1)
+    q = squat_pose(REFERENCE_BODY, 1.6, 1.5) + rng.uniform(-0.2, 0.2, (n, 3))
+    qd = rng.uniform(-1, 1, (n, 3))
+    sim.set_state(slice(None), q, qd)
+    sim.forward()
+    action = rng.uniform(-0.5, 0.5, (n, 3))
+    low, high = support_bounds_torch(REFERENCE_BODY, torch.tensor(np.hstack([q, qd])),
+                                     torch.tensor(action[:, 1:]), 30.0, True)
+    sim.step(action)
+    limit = REFERENCE_BODY.torque_limits[0]  # the slack is N m left to each edge
+    np.testing.assert_allclose(high.numpy(), action[:, 0] + sim.support_slack[:, 0] / limit,
+                               atol=1e-12)
+    np.testing.assert_allclose(low.numpy(), action[:, 0] - sim.support_slack[:, 1] / limit,
+                               atol=1e-12)
+    assert (high >= low).all() and (high > low).sum() > n // 2  # some states leave the floor
+
+
+def test_the_support_mean_keeps_the_mtp_inside_the_bounds_and_survives_saving(tmp_path):
+    from stable_baselines3 import PPO
+
+    from squatsim.ppo.policy import SupportTorquePolicy, support_bounds_torch
+
+    model = _model(SolverConfig(action_mean="support", env_kwargs=NOISY))
+    assert isinstance(model.policy, SupportTorquePolicy)
+    with torch.no_grad():  # a network whose raw MTP output is far outside the bounds
+        model.policy.action_net.bias[0] = 5.0
+    obs = make_vec_env(16, seed=2, **NOISY).reset()
+    action, _ = model.predict(obs, deterministic=True)
+    low, high = support_bounds_torch(REFERENCE_BODY, torch.as_tensor(obs, dtype=torch.float64),
+                                     torch.as_tensor(action[:, 1:], dtype=torch.float64),
+                                     30.0, True)
+    assert (action[:, 0] <= high.numpy() + 1e-6).all() and (action[:, 0] > low.numpy()).all()
+    assert np.allclose(action[:, 0], high.numpy(), atol=1e-3)  # tanh(5 + ...) is about 1
+    model.save(tmp_path / "policy.zip")
+    again = PPO.load(tmp_path / "policy.zip", device="cpu")
+    np.testing.assert_array_equal(again.predict(obs, deterministic=True)[0], action)

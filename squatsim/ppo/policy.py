@@ -1,4 +1,5 @@
-"""PPO's policy with its mean action about the body's holding torque (deviation R14).
+"""PPO's policies with a model-based mean action: about the body's holding torque (deviation R14),
+or with the MTP's inside what the foot can deliver (R18).
 
 With SB3's default policy a zero output is zero torque: the body starts limp, and from the squat it
 drops at about 0.8 g, so that a knee or hip torque of 10 % of its limit in the wrong direction
@@ -25,7 +26,7 @@ from stable_baselines3.common.distributions import (
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from squatsim.physics.body import REFERENCE_BODY, BodyModel
-from squatsim.physics.dynamics import chain_terms
+from squatsim.physics.dynamics import GRAVITY, chain_terms
 
 
 def holding_torque(body: BodyModel, obs: torch.Tensor) -> torch.Tensor:
@@ -38,6 +39,34 @@ def holding_torque(body: BodyModel, obs: torch.Tensor) -> torch.Tensor:
     return -torch.stack(list(terms.bias), dim=1) / limits
 
 
+def support_bounds_torch(body: BodyModel, obs: torch.Tensor, knee_hip: torch.Tensor,
+                         gain: float, backward_push: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """The normalised MTP torques (B,) ``[low, high]`` the foot can deliver in each observed
+    state with the knee and hip torques ``knee_hip`` (B, 2; normalised) and the push of ``gain``:
+    the simulator's support bounds (:func:`squatsim.physics.sim.support_bounds`) from the
+    chain's equations of motion, ``M qdd = tau + bias``, at the start of the control step."""
+    q, qd = obs[:, :3].T, obs[:, 3:6].T
+    terms = chain_terms(body, list(q), list(qd), gain, backward_only=backward_push,
+                        sin=torch.sin, cos=torch.cos, sqrt=torch.sqrt)
+    limits = torch.as_tensor(body.torque_limits, dtype=obs.dtype, device=obs.device)
+    mass = torch.stack([torch.stack(row, dim=-1) for row in terms.mass_matrix], dim=-2)
+    bias = torch.stack(list(terms.bias), dim=1)
+    forces = bias + torch.cat([torch.zeros_like(knee_hip[:, :1]), knee_hip * limits[1:]], dim=1)
+    unit = torch.zeros_like(forces)
+    unit[:, 0] = 1.0
+    qdd = torch.linalg.solve(mass, torch.stack([forces, unit], dim=2))  # (B, 3, 2)
+    jac_z = torch.stack(list(terms.com_jac[1]), dim=1)  # (B, 3)
+    chain = sum(seg.mass for seg in body.segments)
+    fz0 = chain * (GRAVITY + terms.com_acc0[1] + (jac_z * qdd[..., 0]).sum(1))
+    dfz = chain * (jac_z * qdd[..., 1]).sum(1)
+    high = -body.heel_x * fz0 / (1.0 + body.heel_x * dfz)
+    low = -body.toe_x * fz0 / (1.0 + body.toe_x * dfz)
+    possible = low <= high
+    zero = torch.zeros_like(low)
+    return (torch.where(possible, low, zero) / limits[0],
+            torch.where(possible, high, zero) / limits[0])
+
+
 class HoldingTorquePolicy(ActorCriticPolicy):
     """SB3's actor-critic with the action mean ``network(obs) + holding_torque(obs)``; ``body``
     (a policy keyword argument) is the body the holding torque is computed for."""
@@ -46,8 +75,11 @@ class HoldingTorquePolicy(ActorCriticPolicy):
         self.body = body
         super().__init__(*args, **kwargs)
 
+    def _mean(self, latent_pi: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return self.action_net(latent_pi) + holding_torque(self.body, obs.float())
+
     def _distribution(self, latent_pi: torch.Tensor, obs: torch.Tensor) -> Distribution:
-        mean = self.action_net(latent_pi) + holding_torque(self.body, obs.float())
+        mean = self._mean(latent_pi, obs)
         if isinstance(self.action_dist, DiagGaussianDistribution):
             return self.action_dist.proba_distribution(mean, self.log_std)
         if isinstance(self.action_dist, StateDependentNoiseDistribution):
@@ -78,3 +110,28 @@ class HoldingTorquePolicy(ActorCriticPolicy):
         features = super(ActorCriticPolicy, self).extract_features(obs,
                                                                    self.pi_features_extractor)
         return self._distribution(self.mlp_extractor.forward_actor(features), obs)
+
+
+class SupportTorquePolicy(HoldingTorquePolicy):
+    """SB3's actor-critic whose mean MTP torque lies inside what the foot can deliver (R18): the
+    network's MTP output ``y`` places it at ``mid + half tanh(y)`` of the support's bounds
+    (:func:`support_bounds_torch`, for the mean knee and hip torques, which are the network's own,
+    as in SB3's policy). With SB3's policy the mean MTP command sits where the support clips it,
+    and there neither the motion nor the exploration noise gives it a gradient. The env is
+    unchanged: the action is the torque command. ``perturbation_gain`` and ``backward_push`` are
+    the env's push (policy keyword arguments, beside ``body``)."""
+
+    def __init__(self, *args: Any, perturbation_gain: float = 30.0, backward_push: bool = True,
+                 **kwargs: Any) -> None:
+        self.perturbation_gain, self.backward_push = float(perturbation_gain), bool(backward_push)
+        super().__init__(*args, **kwargs)
+
+    def _mean(self, latent_pi: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        out = self.action_net(latent_pi)
+        with torch.no_grad():  # the bounds are the state's, not something to learn through
+            low, high = support_bounds_torch(self.body, obs[:, :6].double(),
+                                             out[:, 1:].double().clamp(-1.0, 1.0),
+                                             self.perturbation_gain, self.backward_push)
+        mid, half = ((low + high) / 2).to(out.dtype), ((high - low) / 2).to(out.dtype)
+        mtp = (mid + half * torch.tanh(out[:, 0])).clamp(-1.0, 1.0)
+        return torch.cat([mtp[:, None], out[:, 1:]], dim=1)

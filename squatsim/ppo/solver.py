@@ -27,7 +27,7 @@ from squatsim.physics.task import RUNNING, TERMINATION_REASONS
 from squatsim.seeds import derived_seed
 
 #: the policy's action means (:attr:`SolverConfig.action_mean`)
-ACTION_MEANS = ("torque", "holding")
+ACTION_MEANS = ("torque", "holding", "support")
 #: how the policy's log-std moves during training (:attr:`SolverConfig.log_std_schedule`)
 LOG_STD_SCHEDULES = ("learned", "anneal", "fixed")
 
@@ -56,8 +56,10 @@ class SolverConfig:
     eval_episodes: int = 20
     eval_deterministic: bool = False  # evaluate the stochastic policy PPO learned (see docs)
     env_kwargs: dict = field(default_factory=dict)
-    #: the policy's mean action: "torque" (SB3's: zero is limp) or "holding" (about the torque
-    #: that holds the current state, :class:`~squatsim.ppo.policy.HoldingTorquePolicy`; R14)
+    #: the policy's mean action: "torque" (SB3's: zero is limp), "holding" (about the torque
+    #: that holds the current state, :class:`~squatsim.ppo.policy.HoldingTorquePolicy`; R14) or
+    #: "support" (the MTP's inside the foot's bounds, :class:`~squatsim.ppo.policy.
+    #: SupportTorquePolicy`; R18)
     action_mean: str = "torque"
     use_sde: bool = False  # gSDE (Raffin et al.): state-dependent exploration noise
     #: a cap on the policy's log-std that falls linearly from ``log_std_init`` to this by the
@@ -303,7 +305,8 @@ def _train_ppo(
                               "wall_time": round(time.perf_counter() - t0, 3),
                               "episodes": len(succ), "mean_return": float(np.mean(rets)),
                               "success_rate": rate, "start_depth": curriculum.depth,
-                              "log_std": round(float(self.model.policy.log_std.mean()), 4)})
+                              "log_std": round(float(self.model.policy.log_std.detach().mean()),
+                                               4)})
                 curriculum.update(rate)
             self.finished = []
             if progress is not None:
@@ -349,6 +352,13 @@ def _train_ppo(
         from squatsim.ppo.policy import HoldingTorquePolicy
 
         policy, policy_kwargs["body"] = HoldingTorquePolicy, env.batch.body
+    elif config.action_mean == "support":
+        from squatsim.ppo.policy import SupportTorquePolicy
+
+        sim = env.batch.sim
+        policy = SupportTorquePolicy
+        policy_kwargs.update(body=env.batch.body, perturbation_gain=sim.perturbation_gain,
+                             backward_push=sim.backward_push)
     model = PPO(
         policy, ScaledReward(env), n_steps=config.n_steps, batch_size=config.batch_size,
         n_epochs=config.n_epochs, learning_rate=config.learning_rate, gamma=config.gamma,
