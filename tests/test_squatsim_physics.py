@@ -158,7 +158,10 @@ def test_a_model_without_its_drawing_steps_exactly_as_the_drawn_one(support):
     for sim in sims:
         sim.set_state(slice(None), start, 0.0)
         sim.forward()
-        runs.append([np.hstack([sim.qpos, sim.qvel, sim.com, sim.torque, sim.support_slack])
-                     for a in actions if sim.step(a) is not None])
+        run = []
+        for a in actions:
+            sim.step(a)
+            run.append(np.hstack([sim.qpos, sim.qvel, sim.com, sim.torque, sim.support_slack]))
+        runs.append(run)
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
     assert not BatchedSquatSim(4).visual and BatchedSquatSim(1).visual  # the defaults

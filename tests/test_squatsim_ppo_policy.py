@@ -364,3 +364,13 @@ def test_the_support_mean_keeps_the_mtp_inside_the_bounds_and_survives_saving(tm
     model.save(tmp_path / "policy.zip")
     again = PPO.load(tmp_path / "policy.zip", device="cpu")
     np.testing.assert_array_equal(again.predict(obs, deterministic=True)[0], action)
+
+
+def test_a_log_std_schedule_without_its_final_value_is_a_one_line_option_error(tmp_path, capsys):
+    from squatsim_cli.datasets import templates
+
+    code = templates(["--preset", "smoke", "--log-std-schedule", "anneal",
+                      "--out", str(tmp_path / "t")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err == "error: --log-std-schedule: 'anneal' needs --log-std-final"
+    assert not (tmp_path / "t").exists()

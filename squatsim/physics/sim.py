@@ -20,6 +20,8 @@ push resist rising only (eq. 12 as printed also pushes a falling body forward).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
@@ -325,25 +327,23 @@ class BatchedSquatSim:
         return float(self.data.energy[0] + self.data.energy[1])
 
 
-def support_bounds(
-    fz0: np.ndarray, dfz: np.ndarray, heel_x: float, toe_x: float
-) -> tuple[np.ndarray, np.ndarray]:
+def support_bounds(fz0, dfz, heel_x: float, toe_x: float, where: Callable = np.where) -> tuple:
     """MTP torques ``[low, high]`` a foot can deliver when ``Fz = fz0 + dfz * tau``.
 
     The floor's moment about the pin is ``-p Fz`` for a centre of pressure ``p`` (m ahead of the
     MTP) in ``[heel_x, toe_x]``, so ``-toe_x Fz <= tau <= -heel_x Fz``; both ends are solved for
     ``tau``. Where no torque keeps ``Fz >= 0`` (the body would leave the floor) both are 0.
+    Works on numpy arrays and, with ``where=torch.where``, on torch tensors (the policy's).
     """
     with np.errstate(divide="ignore", invalid="ignore"):
-        return _support_bounds(fz0, dfz, heel_x, toe_x)
+        return _support_bounds(fz0, dfz, heel_x, toe_x, where)
 
 
-def _support_bounds(fz0: np.ndarray, dfz: np.ndarray, heel_x: float,
-                    toe_x: float) -> tuple[np.ndarray, np.ndarray]:
+def _support_bounds(fz0, dfz, heel_x: float, toe_x: float, where: Callable = np.where) -> tuple:
     """:func:`support_bounds` without its floating-point error state (the caller's)."""
-    edges = np.array([[toe_x], [heel_x]])
-    low, high = fz0 * -edges / (1.0 + edges * dfz)
+    high = -heel_x * fz0 / (1.0 + heel_x * dfz)
+    low = -toe_x * fz0 / (1.0 + toe_x * dfz)
     possible = low <= high
-    if possible.all():
+    if possible.all():  # the common case: no masking
         return low, high
-    return np.where(possible, low, 0.0), np.where(possible, high, 0.0)
+    return where(possible, low, 0.0), where(possible, high, 0.0)

@@ -27,6 +27,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 from squatsim.physics.body import REFERENCE_BODY, BodyModel
 from squatsim.physics.dynamics import GRAVITY, chain_terms
+from squatsim.physics.sim import support_bounds
 
 
 def holding_torque(body: BodyModel, obs: torch.Tensor) -> torch.Tensor:
@@ -59,24 +60,20 @@ def support_bounds_torch(body: BodyModel, obs: torch.Tensor, knee_hip: torch.Ten
     chain = sum(seg.mass for seg in body.segments)
     fz0 = chain * (GRAVITY + terms.com_acc0[1] + (jac_z * qdd[..., 0]).sum(1))
     dfz = chain * (jac_z * qdd[..., 1]).sum(1)
-    high = -body.heel_x * fz0 / (1.0 + body.heel_x * dfz)
-    low = -body.toe_x * fz0 / (1.0 + body.toe_x * dfz)
-    possible = low <= high
-    zero = torch.zeros_like(low)
-    return (torch.where(possible, low, zero) / limits[0],
-            torch.where(possible, high, zero) / limits[0])
+    low, high = support_bounds(fz0, dfz, body.heel_x, body.toe_x, where=torch.where)
+    return low / limits[0], high / limits[0]
 
 
-class HoldingTorquePolicy(ActorCriticPolicy):
-    """SB3's actor-critic with the action mean ``network(obs) + holding_torque(obs)``; ``body``
-    (a policy keyword argument) is the body the holding torque is computed for."""
+class BodyMeanPolicy(ActorCriticPolicy):
+    """SB3's actor-critic whose Gaussian's mean is computed from the network's output and the
+    body's mechanics (:meth:`_mean`, for a subclass); ``body`` is a policy keyword argument."""
 
     def __init__(self, *args: Any, body: BodyModel = REFERENCE_BODY, **kwargs: Any) -> None:
         self.body = body
         super().__init__(*args, **kwargs)
 
     def _mean(self, latent_pi: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
-        return self.action_net(latent_pi) + holding_torque(self.body, obs.float())
+        raise NotImplementedError
 
     def _distribution(self, latent_pi: torch.Tensor, obs: torch.Tensor) -> Distribution:
         mean = self._mean(latent_pi, obs)
@@ -84,7 +81,7 @@ class HoldingTorquePolicy(ActorCriticPolicy):
             return self.action_dist.proba_distribution(mean, self.log_std)
         if isinstance(self.action_dist, StateDependentNoiseDistribution):
             return self.action_dist.proba_distribution(mean, self.log_std, latent_pi)
-        raise ValueError("HoldingTorquePolicy: a continuous (Gaussian) action space only")
+        raise ValueError(f"{type(self).__name__}: a continuous (Gaussian) action space only")
 
     def _latents(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         features = self.extract_features(obs)
@@ -112,7 +109,14 @@ class HoldingTorquePolicy(ActorCriticPolicy):
         return self._distribution(self.mlp_extractor.forward_actor(features), obs)
 
 
-class SupportTorquePolicy(HoldingTorquePolicy):
+class HoldingTorquePolicy(BodyMeanPolicy):
+    """The action mean ``network(obs) + holding_torque(obs)``, for the policy's ``body``."""
+
+    def _mean(self, latent_pi: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return self.action_net(latent_pi) + holding_torque(self.body, obs.float())
+
+
+class SupportTorquePolicy(BodyMeanPolicy):
     """SB3's actor-critic whose mean MTP torque lies inside what the foot can deliver (R18): the
     network's MTP output ``y`` places it at ``mid + half tanh(y)`` of the support's bounds
     (:func:`support_bounds_torch`, for the mean knee and hip torques, which are the network's own,

@@ -125,6 +125,8 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
     if log_std_final is not None:
         solver = _replaced(solver, "--log-std-final", log_std_final=float(log_std_final))
     if log_std_schedule is not None:
+        if log_std_schedule != "learned" and solver.log_std_final is None:
+            raise OptionError(f"--log-std-schedule: {log_std_schedule!r} needs --log-std-final")
         solver = _replaced(solver, "--log-std-schedule", log_std_schedule=log_std_schedule)
     if reference_share is not None and reference_starts is None:
         raise OptionError("--reference-share: give --reference-starts too")
