@@ -326,6 +326,7 @@ the 11-omega grid, CPU time against the targets (60 s and 10 min) and beside the
 figures of the same run, with the Monte-Carlo success of the single omega (256 rollouts).
 
 Example: squatsim bench optimal --omega 0.5
+         squatsim bench optimal --first-guess-gains 0,10,20,30
 """
 
 
@@ -333,6 +334,36 @@ def _cpu_seconds() -> float:
     """CPU seconds of this process and of its finished children (the C compiler)."""
     t = os.times()
     return t.user + t.system + t.children_user + t.children_system
+
+
+def _first_guesses(omega: float, gains: list[float]) -> int:
+    """The cold solve's CPU time from the fixed first guess and from the push's, per gain. Each
+    is solved once untimed first, so that both are timed with the compiled code cached (the
+    solver compiles per step count it meets) and only the search differs."""
+    from squatsim.optimal.nlp import OptimalConfig, OptimalSolver, forget_built, push_lean_steps
+    from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig
+
+    task = TaskConfig(**WELL_POSED_TASK)
+    for gain in gains:
+        cpu = {}
+        guesses = (("fixed 90 (baseline)", 90),
+                   ("push_lean_steps", push_lean_steps(perturbation_gain=gain)))
+        configs = {name: OptimalConfig(**{**WELL_POSED_PHYSICS, "perturbation_gain": gain},
+                                       initial_steps=first) for name, first in guesses}
+        for config in configs.values():  # untimed: fills the compiler's cache
+            OptimalSolver(task=task, config=config).solve(omega)
+        for name, first in guesses:
+            forget_built()
+            c0 = _cpu_seconds()
+            sol = OptimalSolver(task=task, config=configs[name]).solve(omega)
+            cpu[name] = _cpu_seconds() - c0
+            print(f"gain {gain:g}, omega {omega}: first guess {first} steps ({name}): "
+                  f"{cpu[name]:6.1f} s CPU, {sol.steps} steps, return "
+                  f"{sol.predicted_return:.4f}, {sol.status}")
+        ratio = cpu["push_lean_steps"] / cpu["fixed 90 (baseline)"]
+        print(f"gain {gain:g}: the push's first guess takes {ratio:.2f}x the fixed guess's CPU "
+              f"time")
+    return 0
 
 
 def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
@@ -344,8 +375,19 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--no-stochastic", action="store_true",
                         help="skip the noisy body's reference (squatsim.optimal.stochastic; "
                              "about 6 min)")
+    parser.add_argument("--first-guess-gains", default=None, metavar="G[,G...]",
+                        help="only this: at each push gain, the cold solve at --omega from the "
+                             "fixed first guess of 90 steps and from the push's "
+                             "(push_lean_steps), side by side")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.first_guess_gains is not None:
+        try:
+            gains = [float(g) for g in args.first_guess_gains.split(",")]
+        except ValueError:
+            parser.error(f"--first-guess-gains: not a comma list of numbers: "
+                         f"{args.first_guess_gains!r}")
+        return _first_guesses(args.omega, gains)
     from squatsim.optimal.nlp import OptimalConfig, OptimalSolver, forget_built, replay
     from squatsim.optimal.reference import GRID
     from squatsim.physics.task import WELL_POSED_PHYSICS, WELL_POSED_TASK, TaskConfig

@@ -32,16 +32,17 @@ Example: squatsim optimal templates --omegas 0,0.5,1 --trials 2 --out runs/optim
 """
 
 
-def _unit_list(flag: str):
-    """An argparse type: a comma list of numbers in [0, 1] (errors name ``flag``)."""
+def _unit_list(flag: str, low: float = 0.0, high: float = 1.0):
+    """An argparse type: a comma list of numbers in [low, high] (errors name ``flag``)."""
     def parse(text: str) -> tuple[float, ...]:
         try:
             values = tuple(float(v) for v in text.split(","))
         except ValueError:
             raise argparse.ArgumentTypeError(f"{flag}: not a comma-separated list of numbers: "
                                              f"{text!r}") from None
-        if not values or not all(0.0 <= v <= 1.0 for v in values):
-            raise argparse.ArgumentTypeError(f"{flag}: values must lie in [0, 1], got {text!r}")
+        if not values or not all(low <= v <= high for v in values):
+            raise argparse.ArgumentTypeError(f"{flag}: values must lie in [{low:g}, {high:g}], "
+                                             f"got {text!r}")
         return values
     return parse
 
@@ -49,6 +50,7 @@ def _unit_list(flag: str):
 _omegas = _unit_list("--omegas")
 _noise_levels = _unit_list("--torque-noise")
 _motor_levels = _unit_list("--motor-noise")
+_kappas = _unit_list("--kappa-choices", 0.0, 10.0)
 
 
 def _add_safe_com_x(parser: argparse.ArgumentParser) -> None:
@@ -608,8 +610,12 @@ times (squatsim.optimal.stochastic). The result is judged on --eval-episodes oth
 success rate and mean return, each with a 95 % interval. With --baselines, the deterministic
 optimum tracked by the LQR and the best margin-tightened optimum are judged on the same noise.
 The body's noise defaults to squatsim/SquatToStand-v2's (docs/deviations.md S21).
+With --kappa-choices each omega is solved once per kappa and the one with the best mean return
+on the solver's own rollouts is kept (docs/deviations.md O11); --pick-from makes that choice
+from reference sets already solved with one kappa each, without solving.
 Example: squatsim optimal stochastic --omegas 0,0.5,1 --out runs/stochastic
          squatsim optimal stochastic --baselines --out results/optimal-stochastic
+         squatsim optimal stochastic --pick-from runs/kappa3 runs/kappa45 --out runs/picked
 """
 
 
@@ -632,6 +638,10 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="the noise's activation low-pass (default %(default)s s)")
     g.add_argument("--perturbation-gain", type=float, default=30.0,
                    help="the push's gain (eq. 12; default %(default)s)")
+    g.add_argument("--initial-steps", default="90", metavar="N|auto",
+                   help="the cold solve's first guess of the step count: a number, or 'auto', "
+                        "from the push gain and the body (squatsim.optimal.nlp.push_lean_steps; "
+                        "default %(default)s, which fits a gain of 30)")
     g.add_argument("--task", choices=("noisy", "noisy-rescaled", "noisy-delivered"),
                    default="noisy",
                    help="the rewards: v2's (default), v3's terminal rewards x 0.1 "
@@ -647,6 +657,13 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     s = parser.add_argument_group("the back-off iteration")
     s.add_argument("--kappa", type=float, default=3.0,
                    help="standard deviations each limit is backed off by (default %(default)s)")
+    s.add_argument("--kappa-choices", type=_kappas, default=(), metavar="K[,K...]",
+                   help="other kappas solved at each omega beside --kappa; the best on the "
+                        "solver's own rollouts is kept (default: --kappa alone)")
+    s.add_argument("--pick-from", type=Path, nargs="+", default=None, metavar="DIR",
+                   help="solve nothing: per omega, the best of these reference sets (each "
+                        "solved with one kappa, on the same body, task and seeds) on the "
+                        "solver's own rollouts")
     s.add_argument("--iterations", type=int, default=3,
                    help="re-solves after the first (default %(default)s)")
     s.add_argument("--episodes", type=int, default=64,
@@ -670,6 +687,10 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
         parser.error(f"--eval-episodes must be >= 2, got {args.eval_episodes}")
     if not 0 <= args.perturbation_gain <= 100:
         parser.error(f"--perturbation-gain must be in [0, 100], got {args.perturbation_gain}")
+    if args.pick_from is not None:
+        from squatsim.optimal.noisy_reference import pick_noisy_reference
+
+        return _write_reference(lambda: pick_noisy_reference(args.pick_from, args.out), args.out)
     from squatsim.optimal.noisy_reference import write_noisy_reference
     from squatsim.optimal.reference import GRID
     from squatsim.optimal.stochastic import StochasticConfig
@@ -679,15 +700,26 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     try:
         noise = MotorNoise(args.motor_noise, args.motor_noise_floor, args.motor_noise_lowpass)
         config = StochasticConfig(motor_noise=noise, kappa=args.kappa,
+                                  kappa_choices=tuple(args.kappa_choices),
                                   iterations=args.iterations, episodes=args.episodes,
                                   seed=args.seed, resolve=args.resolve, limits=tuple(
                                       v.strip() for v in args.limits.split(",") if v.strip()))
         body = options.body(args)
     except ValueError as err:
         parser.error(str(err))
-    from squatsim.optimal.nlp import OptimalConfig
+    from squatsim.optimal.nlp import OptimalConfig, push_lean_steps
 
-    solver = OptimalConfig(**WELL_POSED_PHYSICS, perturbation_gain=args.perturbation_gain)
+    if args.initial_steps == "auto":
+        initial_steps = push_lean_steps(body, args.perturbation_gain)
+    else:
+        try:
+            initial_steps = int(args.initial_steps)
+            OptimalConfig(initial_steps=initial_steps)
+        except ValueError as err:
+            parser.error(f"--initial-steps: a number in [10, 1000] or 'auto', got "
+                         f"{args.initial_steps!r} ({err})")
+    solver = OptimalConfig(**WELL_POSED_PHYSICS, perturbation_gain=args.perturbation_gain,
+                           initial_steps=initial_steps)
     task = {k: v for k, v in TASKS[args.task].items() if k in TaskConfig.__dataclass_fields__}
     if args.safety != "com_x":
         task.update(safety=args.safety, safe_xcom_margin_feet=args.safe_xcom_margin)
@@ -695,16 +727,21 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
         TaskConfig(**task)
     except ValueError as err:
         parser.error(f"--safe-xcom-margin: {err}")
+    return _write_reference(lambda: write_noisy_reference(
+        args.out, args.omegas or GRID, body=body, task=task, config=solver, stochastic=config,
+        eval_episodes=args.eval_episodes, baselines=args.baselines), args.out)
+
+
+def _write_reference(write, out) -> int:
+    """Run ``write()`` (a noisy reference set's summary), print its table; a ``ValueError`` is
+    one line and exit code 2."""
     try:
-        summary = write_noisy_reference(args.out, args.omegas or GRID, body=body,
-                                        task=task, config=solver,
-                                        stochastic=config, eval_episodes=args.eval_episodes,
-                                        baselines=args.baselines)
+        summary = write()
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(stochastic_table(summary))
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

@@ -269,3 +269,113 @@ def test_a_fixed_resolve_keeps_the_step_count_and_skips_the_search(rise):
         "fixed")
     with pytest.raises(ValueError, match="resolve must be one of search, fail-fast, fixed"):
         StochasticConfig(resolve="none")
+
+
+def test_kappa_choices_iterate_each_kappa_from_the_same_first_rise(rise):
+    """With ``kappa_choices`` the deterministic optimum is solved once and its closed loop
+    rolled out once; each kappa's first re-solve is backed off by that kappa times the same
+    spread (2x for kappa 2 against 1, where no cap binds), and every iterate's record names
+    its kappa. Without choices the records are as before (no kappa)."""
+    solution, task = rise
+
+    class Solver:  # the committed optimum for every solve; records each back-off
+        def __init__(self):
+            self.backoffs = []
+
+        def solve(self, omega, start=None, warm_start=None, backoff=None, fail_fast=False):
+            self.backoffs.append(backoff)
+            return solution
+
+    solver = Solver()
+    s = StochasticConfig(kappa=1.0, kappa_choices=(2.0,), iterations=1, episodes=8)
+    sol = solve_stochastic(1.0, task=task, stochastic=s, solver=solver)
+    assert solver.backoffs[0] is None and len(solver.backoffs) == 3  # one first solve
+    one, two = solver.backoffs[1].torque, solver.backoffs[2].torque
+    free = (two > 0) & (two < 0.4)
+    assert free.any() and np.allclose(two[free], 2 * one[free])
+    assert [h["kappa"] for h in sol.history] == [1.0, 1.0, 2.0, 2.0]
+    assert sol.history[0] == {**sol.history[2], "kappa": 1.0}  # the first loop, shared
+    kept = max(sol.history, key=lambda h: h["mean_return"])
+    assert sol.kappa == kept["kappa"]
+    plain = solve_stochastic(1.0, task=task, solver=Solver(),
+                             stochastic=StochasticConfig(iterations=0, episodes=4))
+    assert "kappa" not in plain.history[0]
+    assert "kappa_choices" not in StochasticConfig().record()
+    assert StochasticConfig.from_record(s.record()).kappa_choices == (2.0,)
+    for bad in ((1.0,), (2.0, 2.0), (11.0,)):
+        with pytest.raises(ValueError, match="stochastic: kappa"):
+            StochasticConfig(kappa=1.0, kappa_choices=bad)
+
+
+GRIDS = Path(__file__).resolve().parents[1] / "results"
+
+
+def test_a_pick_keeps_per_omega_the_set_the_solver_estimates_best(tmp_path, capsys):
+    """``--pick-from`` the committed kappa-3 and kappa-4.5 sets: per omega the set whose kept
+    iterate has the best Monte-Carlo mean return on the solver's own rollouts (not the
+    judgement), its files copied and its kappa recorded; the result opens as a reference grid;
+    sets on other settings are refused."""
+    from squatsim.optimal.noisy_reference import ReferenceGrid
+
+    three, four = GRIDS / "optimal-stochastic-grid", GRIDS / "optimal-stochastic-kappa45"
+    out = tmp_path / "picked"
+    assert stochastic_cli(["--pick-from", str(three), str(four), "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stochastic"]["kappa"] == 3.0
+    assert manifest["stochastic"]["kappa_choices"] == [4.5]
+    for folder in sorted(three.glob("omega_*")):
+        rec = json.loads((out / folder.name / "record.json").read_text())
+        estimates = {}
+        for kappa, grid in (("3.0", three), ("4.5", four)):
+            if (grid / folder.name / "record.json").exists():
+                its = json.loads((grid / folder.name / "record.json").read_text())["iterates"]
+                estimates[kappa] = max(it["mean_return"] for it in its)
+        assert rec["picked"]["estimates"] == estimates
+        chosen = max(estimates, key=estimates.get)
+        assert rec["kappa"] == float(chosen)
+        source = three if chosen == "3.0" else four
+        assert rec["judged"] == json.loads(
+            (source / folder.name / "record.json").read_text())["judged"]
+        assert (out / folder.name / "nominal.npz").read_bytes() == (
+            source / folder.name / "nominal.npz").read_bytes()
+    grid = ReferenceGrid.open(out)
+    assert len(grid.omegas) == 11 and grid.stochastic.kappa_choices == (4.5,)
+    other = tmp_path / "other"
+    other.mkdir()
+    m = json.loads((four / "manifest.json").read_text())
+    m["stochastic"]["seed"] = 5
+    (other / "manifest.json").write_text(json.dumps(m))
+    capsys.readouterr()
+    assert stochastic_cli(["--pick-from", str(three), str(other), "--out",
+                           str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "field 'stochastic.seed'" in err
+    assert str(other / "manifest.json") in err
+
+
+def test_the_first_guess_from_the_push_is_near_the_references_step_counts(capsys):
+    """``push_lean_steps`` (``--initial-steps auto``): the step count of a rise balanced against
+    the push grows with the push's gain and lies within 7 steps of the committed noisy
+    references' at their middle omega (gains 10, 20, 30), where the fixed guess of 90 is 48
+    steps off at gain 10; a bad ``--initial-steps`` is one line naming the flag."""
+    from squatsim.optimal.nlp import push_lean_steps
+
+    for name, gain in (("optimal-stochastic-gain10", 10), ("optimal-stochastic-gain20", 20),
+                       ("optimal-stochastic-grid", 30)):
+        record = json.loads((GRIDS / name / "omega_0.50" / "record.json").read_text())
+        assert abs(push_lean_steps(perturbation_gain=gain) - record["steps"]) <= 7, name
+    guesses = [push_lean_steps(perturbation_gain=g) for g in (0, 10, 20, 30)]
+    assert guesses == sorted(guesses) and guesses[0] >= 10
+    for bad in ("5", "soon"):
+        with pytest.raises(SystemExit):
+            stochastic_cli(["--initial-steps", bad, "--out", "unused"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert "--initial-steps: a number in [10, 1000] or 'auto'" in err[-1]
+
+
+def test_bad_kappa_choices_are_one_line_naming_the_flag(capsys):
+    for bad, says in ((["--kappa-choices", "11"], "--kappa-choices: values must lie in [0, 10]"),
+                      (["--kappa-choices", "3"], "kappa_choices must differ from kappa")):
+        with pytest.raises(SystemExit):
+            stochastic_cli([*bad, "--out", "unused"])
+        assert says in capsys.readouterr().err.strip().splitlines()[-1]

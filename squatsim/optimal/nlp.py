@@ -48,7 +48,7 @@ from squatsim.physics.dynamics import (
     horizontal_reaction,
     vertical_reaction,
 )
-from squatsim.physics.model import TIMESTEP, squat_pose, standing_com_height
+from squatsim.physics.model import TIMESTEP, com_position, squat_pose, standing_com_height
 from squatsim.physics.task import SUCCESS, TERMINATION_REASONS, SquatTask, TaskConfig
 
 FRAME_SKIP = 10
@@ -204,6 +204,25 @@ def start_state(body: BodyModel = REFERENCE_BODY, knee: float = float(DEFAULT_ST
                 hip: float = float(DEFAULT_START_HIP)) -> np.ndarray:
     """The env's noise-free start: the full squat with the COM over the MTP, at rest (6,)."""
     return np.concatenate([squat_pose(body, knee, hip), np.zeros(3)])
+
+
+#: :func:`push_lean_steps`'s two constants, fitted to the noisy reference's step counts at its
+#: middle omega (42, 68 and 91 steps at push gains 10, 20 and 30; docs/results.md): the time a
+#: rise takes to start and to stop (s), and the COM's lean ahead of the MTP that holds the push (m)
+RISE_START_STOP, PUSH_LEAN = 0.35, 0.5
+
+
+def push_lean_steps(body: BodyModel = REFERENCE_BODY, perturbation_gain: float = 30.0) -> int:
+    """A first guess of the optimum's step count from the problem (``initial_steps="auto"`` of
+    the CLI): a rise whose backward push ``gain m ydot`` is balanced about the MTP by gravity at
+    a lean of :data:`PUSH_LEAN`, ``ydot = g lean / (gain y)`` at the COM's mean height y, takes
+    the height to stand over that speed, plus :data:`RISE_START_STOP`. The push sets how fast a
+    rise can go; the fixed first guess of 90 steps fits only a gain of 30."""
+    low = float(com_position(body, start_state(body)[:3])[1])
+    high = standing_com_height(body)
+    rise = RISE_START_STOP + (high - low) * perturbation_gain * (low + high) / 2 / (
+        GRAVITY * PUSH_LEAN)
+    return int(np.clip(round(rise / CONTROL_DT), 10, 399))
 
 
 class OptimalSolver:

@@ -215,6 +215,7 @@ def write_noisy_reference(out: str | Path, omegas, *, body: BodyModel = REFERENC
                "nominal_duration": sol.nominal.duration,
                "nominal_return": sol.nominal.predicted_return,
                "solve_cpu_seconds": solve_seconds, "iterates": sol.history,
+               **({"kappa": sol.kappa} if stochastic.kappa_choices else {}),
                "judged": judge(runs), "metrics": execution_metrics(runs)}
         if baselines:
             deterministic = chain.solve(omega)
@@ -233,6 +234,82 @@ def write_noisy_reference(out: str | Path, omegas, *, body: BodyModel = REFERENC
                 f"[{j['success_interval'][0]:.3f}, {j['success_interval'][1]:.3f}], mean "
                 f"return {j['mean_return']:.1f}, {solve_seconds:.1f} s CPU")
     return summarise(out, omegas)
+
+
+#: what must agree between reference sets for :func:`pick_noisy_reference` to compare them
+_PICK_FIELDS = ("body", "task", "optimal", "eval_episodes", "eval_seed")
+_PICK_STOCHASTIC = ("motor_noise", "start_noise", "episodes", "seed", "widen", "limits")
+
+
+def pick_noisy_reference(sources: list[str | Path], out: str | Path, log=print) -> dict:
+    """Per omega, the best of reference sets solved with different ``kappa`` (each
+    :func:`write_noisy_reference`'s folder, on the same body, task, noise and seeds): the one
+    whose kept iterate has the best Monte-Carlo mean return on the solver's own rollouts (the
+    same seeds in every set), never the judgement's. The choice of
+    :attr:`StochasticConfig.kappa_choices`, put together from finished sets (each kappa's
+    chain of warm starts is its own set's); the manifest records the sets, each omega's
+    ``record.json`` its kappa and the estimates it was chosen on. Returns the summary."""
+    roots = [Path(x) for x in sources]
+    if len(roots) < 2:
+        raise ValueError("pick: give at least two noisy reference sets")
+    manifests = []
+    for root in roots:
+        try:
+            manifests.append(_with_limits(json.loads((root / "manifest.json").read_text())))
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{root / 'manifest.json'}: not a noisy reference's manifest "
+                             f"({err})") from None
+        if "picked_from" in manifests[-1] or manifests[-1]["stochastic"].get("kappa_choices"):
+            raise ValueError(f"{root / 'manifest.json'}: field 'stochastic.kappa_choices': "
+                             f"already a choice of kappas; give the sets it was made from")
+    first = manifests[0]
+    for root, m in zip(roots[1:], manifests[1:]):
+        for key, mine, theirs in [(k, m.get(k), first.get(k)) for k in _PICK_FIELDS] + [
+                (f"stochastic.{k}", m["stochastic"].get(k), first["stochastic"].get(k))
+                for k in _PICK_STOCHASTIC]:
+            if mine != theirs:
+                raise ValueError(f"{root / 'manifest.json'}: field '{key}' is {mine!r}, not "
+                                 f"{theirs!r} as in {roots[0]}: not the same body, task, "
+                                 f"noise and seeds")
+    kappas = [float(m["stochastic"]["kappa"]) for m in manifests]
+    stochastic = StochasticConfig.from_record({**first["stochastic"],
+                                               "kappa_choices": kappas[1:]})  # validates
+    records: dict[float, list[tuple[float, Path, dict]]] = {}
+    for root, kappa in zip(roots, kappas):
+        for f in sorted(root.glob("omega_*/record.json")):
+            try:
+                rec = json.loads(f.read_text())
+                estimate = max(float(it["mean_return"]) for it in rec["iterates"])
+                omega = float(rec["omega"])
+            except (OSError, ValueError, KeyError, TypeError) as err:
+                raise ValueError(f"{f}: not a noisy reference's omega record ({err!r})") from None
+            records.setdefault(omega, []).append((estimate, f.parent, {**rec, "kappa": kappa}))
+    if not records:
+        raise ValueError(f"pick: no finished omega in {[str(r) for r in roots]}")
+    out = Path(out)
+    manifest_path = out / "manifest.json"
+    manifest = {**first, "stochastic": stochastic.record(),
+                "picked_from": [str(r) for r in roots]}
+    if manifest_path.exists() and json.loads(manifest_path.read_text()) != json.loads(
+            json.dumps(manifest)):
+        raise ValueError(f"{manifest_path}: field 'picked_from': this folder holds another "
+                         f"reference set; give another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(manifest_path, manifest)
+    for omega, candidates in sorted(records.items()):
+        estimate, folder, rec = max(candidates, key=lambda c: c[0])  # the first set wins a tie
+        target = out / omega_folder(omega)
+        target.mkdir(exist_ok=True)
+        for name in ("nominal.npz", "backoff.npz"):
+            (target / name).write_bytes((folder / name).read_bytes())
+        rec["picked"] = {"from": str(folder), "estimates": {
+            str(c[2]["kappa"]): c[0] for c in candidates}}
+        write_json_atomic(target / "record.json", rec)
+        if log:
+            log(f"omega {omega:.2f}: kappa {rec['kappa']:g} (solver's estimate "
+                + ", ".join(f"{c[2]['kappa']:g}: {c[0]:.1f}" for c in candidates)
+                + f"), judged mean return {rec['judged']['mean_return']:.1f}")
+    return summarise(out, sorted(records))
 
 
 def metric_spearman(omegas: list[float], metrics: list[dict]) -> dict[str, float]:

@@ -57,6 +57,10 @@ class StochasticConfig:
     motor_noise: MotorNoise = DEFAULT_NOISE
     start_noise: float = 0.01  # the env's reset noise (rad, rad/s)
     kappa: float = 3.0  # standard deviations each limit is backed off by
+    #: other back-offs tried at each omega beside ``kappa`` (each its own iteration from the
+    #: same start); of all their iterates the one with the best Monte-Carlo mean return on the
+    #: solver's own rollouts is kept (empty: ``kappa`` alone; docs/deviations.md O11)
+    kappa_choices: tuple[float, ...] = ()
     iterations: int = 3  # re-solves after the deterministic optimum
     episodes: int = 64  # Monte-Carlo rollouts per iterate (the same seeds for every iterate)
     seed: int = 0
@@ -71,8 +75,14 @@ class StochasticConfig:
     resolve: str = "search"
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.kappa) and 0 <= self.kappa <= 10):
-            raise ValueError(f"stochastic: kappa must be in [0, 10], got {self.kappa}")
+        object.__setattr__(self, "kappa_choices", tuple(self.kappa_choices))
+        for kappa in (self.kappa, *self.kappa_choices):
+            if not (isinstance(kappa, (int, float)) and math.isfinite(kappa)
+                    and 0 <= kappa <= 10):
+                raise ValueError(f"stochastic: kappa must be in [0, 10], got {kappa!r}")
+        if len(set((self.kappa, *self.kappa_choices))) <= len(self.kappa_choices):
+            raise ValueError(f"stochastic: kappa_choices must differ from kappa and from each "
+                             f"other, got {self.kappa} and {list(self.kappa_choices)}")
         if not (isinstance(self.iterations, int) and 0 <= self.iterations <= 20):
             raise ValueError(f"stochastic: iterations must be an integer in [0, 20], got "
                              f"{self.iterations!r}")
@@ -96,7 +106,8 @@ class StochasticConfig:
         return {"motor_noise": self.motor_noise.record(), "start_noise": self.start_noise,
                 "kappa": self.kappa, "iterations": self.iterations, "episodes": self.episodes,
                 "seed": self.seed, "widen": self.widen, "limits": list(self.limits),
-                **({} if self.resolve == "search" else {"resolve": self.resolve})}
+                **({} if self.resolve == "search" else {"resolve": self.resolve}),
+                **({"kappa_choices": list(self.kappa_choices)} if self.kappa_choices else {})}
 
     @classmethod
     def from_record(cls, record: dict) -> StochasticConfig:
@@ -104,6 +115,7 @@ class StochasticConfig:
         fields = {k: v for k, v in record.items() if k in cls.__dataclass_fields__}
         fields["motor_noise"] = MotorNoise(**record["motor_noise"])
         fields["limits"] = tuple(record.get("limits", LIMITS))
+        fields["kappa_choices"] = tuple(record.get("kappa_choices", ()))
         return cls(**fields)
 
 
@@ -116,6 +128,7 @@ class StochasticSolution:
     backoff: BackOff
     history: list[dict] = field(default_factory=list)  # per iterate: steps, success, return
     solve_seconds: float = 0.0
+    kappa: float | None = None  # the back-off of the iterate kept (None: not recorded)
 
     @property
     def omega(self) -> float:
@@ -180,49 +193,62 @@ def solve_stochastic(omega: float, *, body: BodyModel = REFERENCE_BODY,
     deterministic optimum; a neighbour's: :func:`solve_grid`), from ``warm_start`` if given,
     then ``stochastic.iterations`` re-solves, each with the limits backed off by the last
     closed loop's measured spread (halfway there where that re-solve fails to converge); the
-    iterate with the best Monte-Carlo mean return is kept."""
+    iterate with the best Monte-Carlo mean return is kept. With ``kappa_choices`` the
+    iteration runs once per kappa from the same first rise, and the best iterate of all is
+    kept (each iterate's record names its kappa)."""
     began = time.process_time()
     task = replace(task, omega=float(omega))
     solver = solver or OptimalSolver(body, task, config)
     s = stochastic
     fail_fast = s.resolve == "fail-fast"
-    nominal = solver.solve(omega, start, warm_start, backoff,
-                           fail_fast=fail_fast and backoff is not None)
-    if not nominal.converged and backoff is not None:
-        nominal = solver.solve(omega, start, warm_start)  # the neighbour's back-off was too much
+    first = solver.solve(omega, start, warm_start, backoff,
+                         fail_fast=fail_fast and backoff is not None)
+    if not first.converged and backoff is not None:
+        first = solver.solve(omega, start, warm_start)  # the neighbour's back-off was too much
         backoff = None
-    backoff = backoff or BackOff.zero(nominal.steps)
+    first_backoff = backoff or BackOff.zero(first.steps)
     history: list[dict] = []
-    best: tuple[float, OptimalSolution, TrackingController, BackOff] | None = None
-    for iterate in range(s.iterations + 1):
-        controller = tracking_controller(nominal, body, task, config)
-        runs = closed_loop_rollouts(controller, omega, s.start_noise, s.episodes, s.seed,
-                                    body=body, task=task, config=config,
-                                    motor_noise=s.motor_noise)
-        mean = float(runs.returns.mean())
-        history.append({"iterate": iterate, "steps": nominal.steps,
-                        "nominal_return": nominal.predicted_return,
-                        "success_rate": float(runs.success.mean()), "mean_return": mean})
-        if best is None or mean > best[0]:
-            best = (mean, nominal, controller, backoff)
-        if iterate == s.iterations or (iterate > 0 and _settled(history)):
-            break
-        wanted = spread_backoff(runs, controller, s.kappa, s.widen, body, s.limits)
-        for share in (1.0, 0.5, 0.25):  # towards the spread's back-off, as far as it solves
-            trial = _between(backoff.at(wanted.steps), wanted, share)
-            candidate = (solver.solve(omega, start, warm_start=nominal, backoff=trial,
-                                      fail_fast=fail_fast)
-                         if s.resolve != "fixed" else
-                         solver.solve_at(nominal.steps, omega, nominal, start, trial.at(
-                             nominal.steps)))
-            if candidate.converged:
-                nominal, backoff = candidate, trial
+    best: tuple[float, OptimalSolution, TrackingController, BackOff, float] | None = None
+    kappas = (s.kappa, *s.kappa_choices)
+    first_loop: tuple[TrackingController, Rollouts] | None = None  # shared by every kappa
+    for kappa in kappas:
+        nominal, backoff, runs_of_kappa = first, first_backoff, []
+        for iterate in range(s.iterations + 1):
+            if iterate == 0 and first_loop is not None:
+                controller, runs = first_loop
+            else:
+                controller = tracking_controller(nominal, body, task, config)
+                runs = closed_loop_rollouts(controller, omega, s.start_noise, s.episodes,
+                                            s.seed, body=body, task=task, config=config,
+                                            motor_noise=s.motor_noise)
+                first_loop = first_loop or (controller, runs)
+            mean = float(runs.returns.mean())
+            runs_of_kappa.append({"iterate": iterate, "steps": nominal.steps,
+                                  "nominal_return": nominal.predicted_return,
+                                  "success_rate": float(runs.success.mean()),
+                                  "mean_return": mean,
+                                  **({"kappa": kappa} if len(kappas) > 1 else {})})
+            if best is None or mean > best[0]:
+                best = (mean, nominal, controller, backoff, kappa)
+            if iterate == s.iterations or (iterate > 0 and _settled(runs_of_kappa)):
                 break
-        else:
-            break  # no tighter rise solves: keep the best so far
-    _, nominal, controller, backoff = best
+            wanted = spread_backoff(runs, controller, kappa, s.widen, body, s.limits)
+            for share in (1.0, 0.5, 0.25):  # towards the spread's back-off, as far as it solves
+                trial = _between(backoff.at(wanted.steps), wanted, share)
+                candidate = (solver.solve(omega, start, warm_start=nominal, backoff=trial,
+                                          fail_fast=fail_fast)
+                             if s.resolve != "fixed" else
+                             solver.solve_at(nominal.steps, omega, nominal, start, trial.at(
+                                 nominal.steps)))
+                if candidate.converged:
+                    nominal, backoff = candidate, trial
+                    break
+            else:
+                break  # no tighter rise solves: keep the best so far
+        history += runs_of_kappa
+    _, nominal, controller, backoff, kappa = best
     return StochasticSolution(nominal, controller, backoff, history,
-                              time.process_time() - began)
+                              time.process_time() - began, kappa)
 
 
 def _settled(history: list[dict]) -> bool:
