@@ -77,6 +77,10 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
                              "curriculum reaches the full squat, then sets it on a line from "
                              "there to the final value, the learning rate scaled with the SD; "
                              "'fixed' is 'anneal' with the log-std never learned (docs R17)")
+    parser.add_argument("--push-curriculum", type=float, default=None, metavar="SHARE",
+                        help="a push curriculum: the push's gain starts at this share of the "
+                             "task's and grows with the start curriculum's depth to the task's at "
+                             "the full squat (default 1: the task's throughout; docs R19)")
     parser.add_argument("--reference-starts", type=Path, default=None, metavar="GRID",
                         help="demonstrations, an option: start a share of the training "
                              "episodes from the states of this noisy reference grid's rises "
@@ -100,7 +104,7 @@ def templates(argv: Sequence[str] | None = None, prog: str | None = None) -> int
             task=args.task, action_mean=args.action_mean, use_sde=args.sde,
             log_std_init=args.log_std_init, log_std_final=args.log_std_final,
             reference_starts=args.reference_starts, reference_share=args.reference_share,
-            log_std_schedule=args.log_std_schedule)
+            log_std_schedule=args.log_std_schedule, push_curriculum=args.push_curriculum)
     except OptionError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -71,3 +71,37 @@ def test_bad_solver_options():
         SolverConfig(env_kwargs={"omega": 0.2})
     with pytest.raises(ValueError, match="curriculum_start"):
         SolverConfig(curriculum_start=0.0)
+
+
+def test_a_push_curriculum_grows_the_push_with_the_start_depth():
+    """``push_curriculum_start`` (R19): the training env's push gain is that share of the env's
+    at the first depth and grows linearly with the depth to the env's own at the full squat; the
+    learning curve records it."""
+    from squatsim.ppo.solver import _Curriculum
+
+    config = SolverConfig(total_steps=4096, n_envs=16, n_steps=128, batch_size=512,
+                          curriculum_start=0.2, curriculum_step=0.2, curriculum_threshold=0.0,
+                          eval_episodes=2, push_curriculum_start=0.25)
+    env = make_vec_env(4, seed=0, omega=0.5)
+    curriculum = _Curriculum(env, config)
+    gains = [env.batch.sim.perturbation_gain]
+    for _ in range(5):
+        curriculum.update(1.0)
+        gains.append(env.batch.sim.perturbation_gain)
+    assert gains == pytest.approx([7.5, 13.125, 18.75, 24.375, 30.0, 30.0])
+    assert SolverConfig().to_dict().get("push_curriculum_start") is None  # records as before
+    with pytest.raises(ValueError, match="push_curriculum_start must be in"):
+        SolverConfig(push_curriculum_start=1.5)
+    _, result = train_policy(0.5, 0, config)
+    curve = result.learning_curve
+    assert curve[0]["push_gain"] == pytest.approx(7.5) and curve[-1]["push_gain"] > 7.5
+
+
+def test_a_push_curriculum_out_of_range_is_a_one_line_option_error(tmp_path, capsys):
+    from squatsim_cli.datasets import templates
+
+    code = templates(["--preset", "smoke", "--push-curriculum", "2", "--out",
+                      str(tmp_path / "t")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err == "error: --push-curriculum: must be in [0, 1], got 2.0"
+    assert not (tmp_path / "t").exists()

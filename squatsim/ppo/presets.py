@@ -95,6 +95,7 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
                reference_starts: str | Path | None = None,
                reference_share: float | None = None,
                log_std_schedule: str | None = None,
+               push_curriculum: float | None = None,
                ) -> tuple[tuple[float, ...], int, SolverConfig, float]:
     """Resolve a preset and overrides into (omegas, trials, solver config, pool radius); the
     policy pool belongs to the per-omega solver only (0 for the conditioned one). ``task`` (a
@@ -128,6 +129,8 @@ def run_config(preset: str, omegas: Sequence[float] | None, trials: int | None,
         if log_std_schedule != "learned" and solver.log_std_final is None:
             raise OptionError(f"--log-std-schedule: {log_std_schedule!r} needs --log-std-final")
         solver = _replaced(solver, "--log-std-schedule", log_std_schedule=log_std_schedule)
+    if push_curriculum is not None:
+        solver = _replaced(solver, "--push-curriculum", push_curriculum_start=push_curriculum)
     if reference_share is not None and reference_starts is None:
         raise OptionError("--reference-share: give --reference-starts too")
     if reference_starts is not None:

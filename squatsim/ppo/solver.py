@@ -53,6 +53,10 @@ class SolverConfig:
     curriculum_step: float = 0.1
     curriculum_threshold: float = 0.5  # training success rate that advances the depth
     curriculum_width: float = 0.3  # depths drawn from [max - width, max]
+    #: a push curriculum (R19): the push's gain starts at this share of the env's and grows
+    #: with the start depth, to the env's own when the curriculum reaches the full squat (1: the
+    #: env's gain throughout)
+    push_curriculum_start: float = 1.0
     eval_episodes: int = 20
     eval_deterministic: bool = False  # evaluate the stochastic policy PPO learned (see docs)
     env_kwargs: dict = field(default_factory=dict)
@@ -83,7 +87,7 @@ class SolverConfig:
     #: the fields added after records were first written, left out of a record at their defaults
     #: so that runs recorded before them resume
     _LATER_FIELDS = ("action_mean", "use_sde", "log_std_final", "reference_starts",
-                     "reference_share", "log_std_schedule")
+                     "reference_share", "log_std_schedule", "push_curriculum_start")
 
     def __post_init__(self) -> None:
         if self.total_steps < 1 or self.n_envs < 1 or self.n_steps < 1:
@@ -103,6 +107,9 @@ class SolverConfig:
         if self.log_std_schedule != "learned" and self.log_std_final is None:
             raise ValueError(f"solver: log_std_schedule {self.log_std_schedule!r} needs "
                              f"log_std_final")
+        if not 0.0 <= self.push_curriculum_start <= 1.0:
+            raise ValueError(f"solver: push_curriculum_start must be in [0, 1], got "
+                             f"{self.push_curriculum_start}")
         if not 0.0 < self.reference_share <= 1.0:
             raise ValueError(f"solver: reference_share must be in (0, 1], got "
                              f"{self.reference_share}")
@@ -146,12 +153,22 @@ class TrainingResult:
 
 
 class _Curriculum:
-    """Raises the maximum start depth whenever the recent training success rate is high."""
+    """Raises the maximum start depth whenever the recent training success rate is high, and
+    with it the push's gain (``push_curriculum_start``)."""
 
     def __init__(self, env: SquatVecEnv, config: SolverConfig) -> None:
         self.env, self.c = env, config
         self.depth = config.curriculum_start
+        self.full_gain = env.batch.sim.perturbation_gain
         self._apply()
+
+    @property
+    def push_gain(self) -> float:
+        """The push's gain at this depth: from ``push_curriculum_start`` of the env's at the
+        first depth, linear in the depth, to the env's at the full squat."""
+        start, first = self.c.push_curriculum_start, self.c.curriculum_start
+        share = 1.0 if first >= 1.0 else (self.depth - first) / (1.0 - first)
+        return self.full_gain * (start + (1.0 - start) * min(1.0, share))
 
     def _apply(self) -> None:
         full = self.env.batch.start.depth  # depths are fractions of the env's own start squat
@@ -161,6 +178,7 @@ class _Curriculum:
         else:
             low = max(0.05, self.depth - self.c.curriculum_width)
             self.env.batch.set_depth_range(full * low, full * self.depth)
+        self.env.batch.sim.perturbation_gain = self.push_gain
 
     def update(self, success_rate: float) -> None:
         if self.depth < 1.0 and success_rate >= self.c.curriculum_threshold:
@@ -305,6 +323,7 @@ def _train_ppo(
                               "wall_time": round(time.perf_counter() - t0, 3),
                               "episodes": len(succ), "mean_return": float(np.mean(rets)),
                               "success_rate": rate, "start_depth": curriculum.depth,
+                              "push_gain": round(curriculum.push_gain, 4),
                               "log_std": round(float(self.model.policy.log_std.detach().mean()),
                                                4)})
                 curriculum.update(rate)
@@ -446,6 +465,6 @@ def write_learning_curve(path: str | Path, curve: list[dict]) -> Path:
     from plumbing.files import write_rows
 
     fields = ["steps", "wall_time", "episodes", "mean_return", "success_rate", "start_depth",
-              "log_std"]
+              "log_std", "push_gain"]
     return write_rows(path, curve, fields)
 

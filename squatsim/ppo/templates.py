@@ -143,6 +143,7 @@ def generate_templates(
     reference_starts: str | Path | None = None,
     reference_share: float | None = None,
     log_std_schedule: str | None = None,
+    push_curriculum: float | None = None,
 ) -> dict:
     """Run every unfinished unit; returns a summary. Options are checked before any work.
 
@@ -151,7 +152,8 @@ def generate_templates(
     (per-omega only; default the preset's) sets the policy pool; 0 turns it off. ``task``
     names the task trained in (:data:`squatsim.physics.task.TASKS`; ``None``: the env's defaults);
     ``action_mean``, ``use_sde``, ``log_std_init``, ``log_std_final``, ``reference_starts``,
-    ``reference_share`` and ``log_std_schedule`` override the preset's :class:`SolverConfig` fields.
+    ``reference_share``, ``log_std_schedule`` and ``push_curriculum`` (``push_curriculum_start``)
+    override the preset's :class:`SolverConfig` fields.
     """
     from tqdm import tqdm
 
@@ -163,7 +165,8 @@ def generate_templates(
                                                          solver_kind, pool_radius, task,
                                                          action_mean, use_sde, log_std_init,
                                                          log_std_final, reference_starts,
-                                                         reference_share, log_std_schedule)
+                                                         reference_share, log_std_schedule,
+                                                         push_curriculum)
     workers = max(1, os.cpu_count() or 1) if workers is None else workers
     validate_options(omegas, trials, workers, backend, root, solver_kind, pool_radius)
     seeding = prepare_dataset(root, omegas, trials, solver_cfg, seed, solver_kind, pool_radius)
