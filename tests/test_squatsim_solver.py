@@ -1,5 +1,7 @@
 """The PPO solver learns (real training on a small budget) and records what it did."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -95,6 +97,10 @@ def test_a_push_curriculum_grows_the_push_with_the_start_depth():
     _, result = train_policy(0.5, 0, config)
     curve = result.learning_curve
     assert curve[0]["push_gain"] == pytest.approx(7.5) and curve[-1]["push_gain"] > 7.5
+    # the support mean's bounds are the task's push, which the policy is judged and saved with,
+    # not the curriculum's weaker one at the start of training
+    model, _ = train_policy(0.5, 0, replace(config, action_mean="support", total_steps=2048))
+    assert model.policy.perturbation_gain == 30.0
 
 
 def test_a_push_curriculum_out_of_range_is_a_one_line_option_error(tmp_path, capsys):

@@ -374,10 +374,9 @@ def _train_ppo(
     elif config.action_mean == "support":
         from squatsim.ppo.policy import SupportTorquePolicy
 
-        sim = env.batch.sim
-        policy = SupportTorquePolicy
-        policy_kwargs.update(body=env.batch.body, perturbation_gain=sim.perturbation_gain,
-                             backward_push=sim.backward_push)
+        policy = SupportTorquePolicy  # the task's push, not a push curriculum's current one:
+        policy_kwargs.update(body=env.batch.body, perturbation_gain=curriculum.full_gain,
+                             backward_push=env.batch.sim.backward_push)  # as judged and saved
     model = PPO(
         policy, ScaledReward(env), n_steps=config.n_steps, batch_size=config.batch_size,
         n_epochs=config.n_epochs, learning_rate=config.learning_rate, gamma=config.gamma,
