@@ -688,6 +688,12 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
     if not 0 <= args.perturbation_gain <= 100:
         parser.error(f"--perturbation-gain must be in [0, 100], got {args.perturbation_gain}")
     if args.pick_from is not None:
+        given = [flag for flag, value in (("--omegas", args.omegas), ("--kappa-choices",
+                                          args.kappa_choices), ("--baselines", args.baselines))
+                 if value]
+        if given:
+            parser.error(f"--pick-from solves nothing, so {', '.join(given)} would be ignored: "
+                         f"drop it, or solve the sets with it")
         from squatsim.optimal.noisy_reference import pick_noisy_reference
 
         return _write_reference(lambda: pick_noisy_reference(args.pick_from, args.out), args.out)

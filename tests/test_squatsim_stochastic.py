@@ -373,9 +373,11 @@ def test_the_first_guess_from_the_push_is_near_the_references_step_counts(capsys
         assert "--initial-steps: a number in [10, 1000] or 'auto'" in err[-1]
 
 
-def test_bad_kappa_choices_are_one_line_naming_the_flag(capsys):
+def test_bad_kappa_choices_and_a_pick_with_solve_options_are_one_line_naming_the_flag(capsys):
     for bad, says in ((["--kappa-choices", "11"], "--kappa-choices: values must lie in [0, 10]"),
-                      (["--kappa-choices", "3"], "kappa_choices must differ from kappa")):
+                      (["--kappa-choices", "3"], "kappa_choices must differ from kappa"),
+                      (["--pick-from", "a", "b", "--omegas", "0.5"],
+                       "--pick-from solves nothing, so --omegas would be ignored")):
         with pytest.raises(SystemExit):
             stochastic_cli([*bad, "--out", "unused"])
         assert says in capsys.readouterr().err.strip().splitlines()[-1]
