@@ -33,10 +33,26 @@ def test_env_checkers_pass():
 def test_registered_and_omega_validated():
     env = gym.make(squatsim.ENV_ID, omega=0.3)
     assert env.unwrapped.omega == 0.3
-    assert squatsim.ENV_ID == "squatsim/SquatToStand-v1"
+    assert squatsim.ENV_ID == "squatsim/SquatToStand-v2"
+    assert env.unwrapped.batch.motor_noise.signal == 0.02  # the default task is the noisy body
     for bad in (-0.1, 1.5, float("nan"), "0.5"):
         with pytest.raises(ValueError, match="omega"):
             SquatToStandEnv(omega=bad)
+
+
+def test_making_the_default_task_warns_of_no_newer_version():
+    """v3 and v4 are what-if variants of the default v2, not its upgrades: gym.make(ENV_ID) is
+    quiet, while an older version still gets Gymnasium's out-of-date warning."""
+    import subprocess
+    import sys
+
+    def make(env_id: str) -> subprocess.CompletedProcess:
+        code = f"import gymnasium as gym, squatsim; gym.make({env_id!r})"
+        return subprocess.run([sys.executable, "-W", "default", "-c", code],
+                              capture_output=True, text=True, check=True)
+
+    assert "is out of date" not in make(squatsim.ENV_ID).stderr
+    assert "SquatToStand-v1 is out of date" in make("squatsim/SquatToStand-v1").stderr
 
 
 def _rollout(env, seed, n=120):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import squatsim
-from squatsim.envs.versions import ENV_VERSIONS, LATEST, version_kwargs
+from squatsim.envs.versions import CLASS_DEFAULT, ENV_VERSIONS, LATEST, version_kwargs
 
 _TASK_COMMON = {
     "omega": 0.5, "safe_com_x_feet": 1.5, "safe_com_x": None, "success_reward": 1000.0,
@@ -83,7 +83,8 @@ def _physics(env) -> dict:
 
 def test_every_registered_version_is_frozen_here():
     assert set(ENV_VERSIONS) == set(FROZEN)
-    assert squatsim.ENV_ID == LATEST == "squatsim/SquatToStand-v1"
+    assert squatsim.ENV_ID == LATEST == "squatsim/SquatToStand-v2"
+    assert CLASS_DEFAULT == "squatsim/SquatToStand-v1"
 
 
 @pytest.mark.parametrize("env_id", sorted(FROZEN))
@@ -154,8 +155,17 @@ def test_v4_charges_the_delivered_torques_and_moves_as_v2():
     assert (v4[charged, 0] > -0.5 * 0.2 ** 2).all()
 
 
-def test_the_class_default_is_the_latest_version_and_kwargs_override_a_version():
-    assert dataclasses.asdict(squatsim.SquatToStandEnv().task_config) == FROZEN[LATEST]["task"]
+def test_the_class_default_is_the_noise_free_version_and_kwargs_override_a_version():
+    """The class's keyword defaults make v1 (noise-free), so that recorded env kwargs naming no
+    motor noise re-make their env; the default task (ENV_ID, v2) differs from it in the body's
+    noise only."""
+    env = squatsim.SquatToStandEnv()
+    assert dataclasses.asdict(env.task_config) == FROZEN[CLASS_DEFAULT]["task"]
+    assert _physics(env) == FROZEN[CLASS_DEFAULT]["physics"]
+    differ = {k for k, v in FROZEN[LATEST]["physics"].items()
+              if FROZEN[CLASS_DEFAULT]["physics"][k] != v}
+    assert differ == {"motor_noise"}
+    assert FROZEN[LATEST]["task"] == FROZEN[CLASS_DEFAULT]["task"]
     env = _make_with(version_kwargs("squatsim/SquatToStand-v0"), omega=0.2)
     assert env.task_config.reward == "thesis" and env.task_config.omega == 0.2
     with pytest.raises(ValueError, match="unknown env version 'squatsim/SquatToStand-v9'"):

@@ -20,8 +20,11 @@ class SquatToStandEnv(gym.Env):
     """A planar 3-segment body on its feet rises from a squat while a backward force proportional
     to its upward COM velocity pushes it (``F = -gain * m * dy_com/dt``, eq. 12).
 
-    The class's defaults are the latest version, ``squatsim/SquatToStand-v1``, the well-posed
-    task (docs/deviations.md S14-S17): every running step costs,
+    The class's keyword defaults are ``squatsim/SquatToStand-v1``, the well-posed task on a
+    noise-free body (docs/deviations.md S14-S17), so that recorded keyword arguments that name no
+    motor noise re-make their env; the default task, ``squatsim.ENV_ID``, is ``-v2``, the same
+    task on the noisy body (``gym.make(squatsim.ENV_ID)``, or
+    ``**squatsim.envs.versions.version_kwargs(squatsim.ENV_ID)``). Every running step costs,
     ``0.1 * min(h_hat, 0) - omega * |a|^2 / 3 - (1 - omega) * max(0, safe_com_x - COM_x) / scale``,
     the feet can only push on the floor (``support="foot"``) and the push resists rising only.
     The thesis's task as printed (eq. 14 with ``EC = omega |u| - (1 - omega) COM_x``, a pinned

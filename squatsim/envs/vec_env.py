@@ -119,7 +119,8 @@ class SquatVecEnv(VecEnv):
 def make_vec_env(n_envs: int, seed: int | None = None, full_info: bool = True,
                  **env_kwargs: Any) -> SquatVecEnv:
     """Batched ``squatsim/SquatToStand``: n envs equal to single envs seeded ``seed + i``; the
-    class's defaults are the latest version (``squatsim.ENV_ID``), and
-    ``**squatsim.envs.versions.version_kwargs(ID)`` gives any registered version."""
+    class's keyword defaults are v1's (a noise-free body), and
+    ``**squatsim.envs.versions.version_kwargs(ID)`` gives any registered version, such as the
+    default task ``squatsim.ENV_ID`` (v2, the noisy body)."""
     return SquatVecEnv(n_envs, seed=seed, full_info=full_info, **env_kwargs)
 

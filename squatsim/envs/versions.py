@@ -2,8 +2,11 @@
 
 A version's keyword arguments are frozen: a change of an env's behaviour is a new version (the
 Gymnasium convention), and ``tests/test_squatsim_env_versions.py`` fails when a version's
-effective settings change. :data:`LATEST` is the version that ``squatsim.ENV_ID``,
-:class:`~squatsim.envs.squat_to_stand.SquatToStandEnv` and ``squatsim.make_vec_env`` default to.
+effective settings change. :data:`LATEST` is the default task, ``squatsim.ENV_ID``: the noisy body
+(v2) since PPO and the templates are made on it. The keyword defaults of
+:class:`~squatsim.envs.squat_to_stand.SquatToStandEnv` and ``squatsim.make_vec_env`` stay v1's
+(:data:`CLASS_DEFAULT`, a noise-free body), so that env keyword arguments recorded before the noisy
+body existed, which name no motor noise, re-make the env they were run in.
 
 - ``squatsim/SquatToStand-v0``: the thesis's task as printed (eqs. 12-14, a pinned MTP joint,
   eq. 12's push), with the documented fixes: the fail reward grows with the distance from
@@ -58,7 +61,10 @@ ENV_VERSIONS: dict[str, dict[str, Any]] = {
     "squatsim/SquatToStand-v4": {**_COMMON, **WELL_POSED_TASK, **WELL_POSED_PHYSICS,
                                  **NOISY_BODY, **DELIVERED_EFFORT},
 }
-LATEST = "squatsim/SquatToStand-v1"
+#: the default task (``squatsim.ENV_ID``): the well-posed task on the noisy body
+LATEST = "squatsim/SquatToStand-v2"
+#: the version the env class's keyword defaults make (noise-free: records that name no noise)
+CLASS_DEFAULT = "squatsim/SquatToStand-v1"
 
 
 def version_kwargs(env_id: str) -> dict[str, Any]:
