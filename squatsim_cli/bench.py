@@ -375,12 +375,33 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
     parser.add_argument("--no-stochastic", action="store_true",
                         help="skip the noisy body's reference (squatsim.optimal.stochastic; "
                              "about 6 min)")
+    parser.add_argument("--kappa", type=float, default=3.0,
+                        help="the noisy body's reference's back-off, standard deviations "
+                             "(StochasticConfig.kappa; default %(default)s)")
+    parser.add_argument("--effort-floor", type=float, default=None, metavar="W",
+                        help="also solve the noisy body's grid with this effort floor "
+                             "(OptimalConfig.effort_floor, deviation O13), beside the plain grid")
     parser.add_argument("--first-guess-gains", default=None, metavar="G[,G...]",
                         help="only this: at each push gain, the cold solve at --omega from the "
                              "fixed first guess of 90 steps and from the push's "
                              "(push_lean_steps), side by side")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from squatsim.optimal.stochastic import StochasticConfig
+
+    try:
+        StochasticConfig(kappa=args.kappa)
+    except ValueError as err:
+        parser.error(f"--kappa: {err}")
+    if args.effort_floor is not None:
+        from squatsim.optimal.nlp import OptimalConfig
+
+        try:
+            OptimalConfig(effort_floor=args.effort_floor)
+        except ValueError as err:
+            parser.error(f"--effort-floor: {err}")
+        if args.no_stochastic:
+            parser.error("--effort-floor times the noisy body's grid, which --no-stochastic skips")
     if args.first_guess_gains is not None:
         try:
             gains = [float(g) for g in args.first_guess_gains.split(",")]
@@ -443,32 +464,59 @@ def optimal(argv: Sequence[str] | None = None, prog: str | None = None) -> int:
               f"{s2 / s1:.2f}x, grid {g2 / g1:.2f}x")
     if not args.no_stochastic:
         _stochastic_figures(args.omega, task, config, singles["parabola"],
-                            grids["parabola"])
+                            grids["parabola"], args.effort_floor, args.kappa)
     shutil.rmtree(os.environ["SQUATSIM_JIT_CACHE"], ignore_errors=True)
     return 0
 
 
-def _stochastic_figures(omega: float, task, config, single: float, grid: float) -> None:
+def _stochastic_figures(omega: float, task, config, single: float, grid: float,
+                        effort_floor: float | None = None, kappa: float = 3.0) -> None:
     """The noisy body's reference (one omega from its deterministic optimum; the grid from its
-    middle out), beside the deterministic solver's figures of this run."""
+    middle out), beside the deterministic solver's figures of this run; with ``effort_floor``
+    the grid again with it, beside the plain grid."""
     from squatsim.optimal.reference import GRID
-    from squatsim.optimal.stochastic import evaluate, solve_grid, solve_stochastic
+    from squatsim.optimal.stochastic import (
+        StochasticConfig,
+        evaluate,
+        solve_grid,
+        solve_stochastic,
+    )
+
+    stochastic = StochasticConfig(kappa=kappa)
 
     c0 = _cpu_seconds()
-    sol = solve_stochastic(omega, task=task, config=config)
+    sol = solve_stochastic(omega, task=task, config=config, stochastic=stochastic)
     cpu = _cpu_seconds() - c0
     judged = evaluate(sol.controller, omega, task=task, config=config)
-    print(f"stochastic reference: one omega ({omega}, from its deterministic optimum): "
+    print(f"stochastic reference (kappa {kappa}): one omega ({omega}, from its deterministic "
+          f"optimum): "
           f"{cpu:6.1f} s CPU   target 60 s   ratio {cpu / 60:.2f}x; the deterministic solve "
           f"above {single:.1f} s ({cpu / single:.1f}x it); Monte-Carlo success "
           f"{judged['success_rate']:.3f} of 256")
-    c0 = _cpu_seconds()
-    sols = solve_grid(GRID, task=task, config=config)
-    cpu = _cpu_seconds() - c0
-    worst = max(s.solve_seconds for s in sols)
-    print(f"stochastic reference: 11-omega grid: {cpu:6.1f} s CPU   target 600 s   ratio "
-          f"{cpu / 600:.2f}x; the slowest omega {worst:.1f} s CPU (target 60 s); the "
-          f"deterministic grid above {grid:.1f} s ({cpu / grid:.1f}x it)")
+    plain = None
+    for floor in (0.0,) if effort_floor is None else (0.0, effort_floor):
+        cfg = replace(config, effort_floor=floor)
+        c0 = _cpu_seconds()
+        sols = solve_grid(GRID, task=task, config=cfg, stochastic=stochastic)
+        cpu = _cpu_seconds() - c0
+        worst = max(s.solve_seconds for s in sols)
+        name = "11-omega grid" if floor == 0 else f"11-omega grid, effort floor {floor}"
+        print(f"stochastic reference: {name}: {cpu:6.1f} s CPU   target 600 s   ratio "
+              f"{cpu / 600:.2f}x; the slowest omega {worst:.1f} s CPU (target 60 s); the "
+              f"deterministic grid above {grid:.1f} s ({cpu / grid:.1f}x it)")
+        if effort_floor is None:
+            continue
+        lowest = min(range(len(GRID)), key=lambda i: GRID[i])  # what the floor changes
+        at = sols[lowest]
+        judged = evaluate(at.controller, GRID[lowest], task=task, config=cfg)
+        print(f"  omega {GRID[lowest]}: {at.solve_seconds:6.1f} s CPU, {at.nominal.steps} steps, "
+              f"Monte-Carlo success {judged['success_rate']:.3f} of 256, mean return "
+              f"{judged['mean_return']:.1f}")
+        if plain is None:
+            plain = (cpu, at.solve_seconds)
+        else:
+            print(f"effort floor {floor} against none: grid {cpu / plain[0]:.2f}x the CPU, omega "
+                  f"{GRID[lowest]} {at.solve_seconds / plain[1]:.2f}x")
 
 
 PONG = """\

@@ -642,6 +642,11 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
                    help="the cold solve's first guess of the step count: a number, or 'auto', "
                         "from the push gain and the body (squatsim.optimal.nlp.push_lean_steps; "
                         "default %(default)s, which fits a gain of 30)")
+    g.add_argument("--effort-floor", type=float, default=0.0, metavar="W",
+                   help="the least weight the solver puts on the effort: omegas below W are "
+                        "charged as if they were W (deviation O13: at omega 0 the problem is "
+                        "flat in the torques and slow to solve); the returns reported are the "
+                        "task's own (default 0: none, as every committed set)")
     g.add_argument("--task", choices=("noisy", "noisy-rescaled", "noisy-delivered"),
                    default="noisy",
                    help="the rewards: v2's (default), v3's terminal rewards x 0.1 "
@@ -689,7 +694,8 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
         parser.error(f"--perturbation-gain must be in [0, 100], got {args.perturbation_gain}")
     if args.pick_from is not None:
         given = [flag for flag, value in (("--omegas", args.omegas), ("--kappa-choices",
-                                          args.kappa_choices), ("--baselines", args.baselines))
+                                          args.kappa_choices), ("--baselines", args.baselines),
+                                         ("--effort-floor", args.effort_floor))
                  if value]
         if given:
             parser.error(f"--pick-from solves nothing, so {', '.join(given)} would be ignored: "
@@ -724,8 +730,11 @@ def stochastic(argv: Sequence[str] | None = None, prog: str | None = None) -> in
         except ValueError as err:
             parser.error(f"--initial-steps: a number in [10, 1000] or 'auto', got "
                          f"{args.initial_steps!r} ({err})")
-    solver = OptimalConfig(**WELL_POSED_PHYSICS, perturbation_gain=args.perturbation_gain,
-                           initial_steps=initial_steps)
+    try:
+        solver = OptimalConfig(**WELL_POSED_PHYSICS, perturbation_gain=args.perturbation_gain,
+                               initial_steps=initial_steps, effort_floor=args.effort_floor)
+    except ValueError as err:
+        parser.error(f"--effort-floor: {err}")
     task = {k: v for k, v in TASKS[args.task].items() if k in TaskConfig.__dataclass_fields__}
     if args.safety != "com_x":
         task.update(safety=args.safety, safe_xcom_margin_feet=args.safe_xcom_margin)

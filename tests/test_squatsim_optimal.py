@@ -382,6 +382,47 @@ def test_with_the_last_step_charged_the_solution_is_still_the_simulators():
 
 
 @pytest.mark.slow
+def test_the_effort_floor_costs_omega_0_at_most_its_charge_and_reports_the_tasks_return():
+    """O13: at omega 0, with the effort charged at weight 0.03, IPOPT needs fewer iterations
+    than for the plain problem from the same start; the rise it reports earns its return in the
+    env (the floor's charge is not in it), spends less effort than the plain optimum, and is
+    below it by no more than the floor's charge on it. At omega 0.5, above the floor, the
+    problem is the plain one."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from squatsim.optimal.nlp import load_solution
+
+    solutions = Path(__file__).resolve().parents[1] / "data" / "templates-optimal-v1" / "solutions"
+    floored_config = replace(CONFIG, effort_floor=0.03)
+
+    def charged_effort(sol) -> float:  # the task's effort term summed over the running steps
+        return float((sol.action[:-1] ** 2).sum() / 3.0)
+
+    task = TaskConfig(omega=0.0, **WELL_POSED_TASK)
+    seed = load_solution(solutions / "omega_0.00_trial_001.npz")  # a committed omega-0 rise
+    plain, floored = (OptimalSolver(task=task, config=config).solve_at(seed.steps, 0.0, seed)
+                      for config in (CONFIG, floored_config))
+    assert plain.converged and floored.converged
+    assert floored.iterations < plain.iterations
+    rep = replay(floored, task=task, config=CONFIG)
+    assert rep.success
+    assert rep.episode_return == pytest.approx(floored.predicted_return, abs=0.05)
+    assert charged_effort(floored) < charged_effort(plain)
+    assert (plain.predicted_return - 0.03 * charged_effort(plain) - 1e-3
+            <= floored.predicted_return <= plain.predicted_return + 1e-3)
+
+    half = load_solution(solutions / "omega_0.50_trial_001.npz")
+    x0 = start_state()
+    runs = [_problem(REFERENCE_BODY, TaskConfig(omega=0.5, **WELL_POSED_TASK), config,
+                     half.steps) for config in (CONFIG, floored_config)]
+    plain_half, floored_half = (nlp.run(nlp.resample(half, x0), 0.5, x0, warm=True)
+                                for nlp in runs)
+    assert plain_half.converged and floored_half.converged
+    assert floored_half.predicted_return == pytest.approx(plain_half.predicted_return, abs=1e-6)
+
+
+@pytest.mark.slow
 def test_with_the_success_test_passed_steps_in_a_row_the_solution_is_still_the_simulators():
     """The what-if task whose success test must pass on 5 control steps in a row
     (TaskConfig.success_steps): the env stands the solution up on its last step, at the

@@ -316,6 +316,24 @@ def test_a_solver_record_without_a_search_is_read_as_the_pattern_searchs():
                                ("optimal",))
 
 
+def test_a_set_recorded_before_the_effort_floor_is_read_as_made_without_one():
+    """The committed noisy grid's manifest names no ``effort_floor`` (O13): it is read with
+    today's default solver settings, and refused for a solver with a floor."""
+    import json
+    from dataclasses import replace
+
+    from squatsim.optimal.noisy_reference import ReferenceGrid
+
+    root = Path(__file__).resolve().parents[1] / "results" / "optimal-stochastic-grid"
+    assert "effort_floor" not in json.loads((root / "manifest.json").read_text())["optimal"]
+    grid = ReferenceGrid.open(root)
+    assert grid.config.effort_floor == 0.0 and len(grid.omegas) == 11
+    with pytest.raises(ValueError, match="manifest.json: field 'optimal' is .*begun with other"):
+        ReferenceGrid.read(root, body=grid.body, task=grid.task,
+                           config=replace(grid.config, effort_floor=0.03),
+                           stochastic=grid.stochastic)
+
+
 def test_a_bank_can_observe_each_rise_several_times_in_rows_of_one_group(tmp_path):
     """``observations=3``: three rows a rise, each with noise of its own, sharing the rise's
     group; one observation is the bank as before."""

@@ -377,7 +377,11 @@ def test_bad_kappa_choices_and_a_pick_with_solve_options_are_one_line_naming_the
     for bad, says in ((["--kappa-choices", "11"], "--kappa-choices: values must lie in [0, 10]"),
                       (["--kappa-choices", "3"], "kappa_choices must differ from kappa"),
                       (["--pick-from", "a", "b", "--omegas", "0.5"],
-                       "--pick-from solves nothing, so --omegas would be ignored")):
+                       "--pick-from solves nothing, so --omegas would be ignored"),
+                      (["--pick-from", "a", "b", "--effort-floor", "0.03"],
+                       "so --effort-floor would be ignored"),
+                      (["--effort-floor", "0.5"],
+                       "--effort-floor: optimal: effort_floor must be a number in [0, 0.1]")):
         with pytest.raises(SystemExit):
             stochastic_cli([*bad, "--out", "unused"])
         assert says in capsys.readouterr().err.strip().splitlines()[-1]

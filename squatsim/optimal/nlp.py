@@ -88,6 +88,13 @@ class OptimalConfig:
     reseed: bool = True
     tol: float = 1e-6
     max_iter: int = 600
+    #: the least weight the NLP puts on the effort: an omega below it is charged as if it were
+    #: it (O13). At omega 0 the objective has no cost on the torques, which then enter only
+    #: through the dynamics and their bounds, and IPOPT needs hundreds of iterations; a small
+    #: weight makes the problem curved in them. The return the solution reports is the task's
+    #: own (without it), and it is at most ``effort_floor`` x the effort of the rise below the
+    #: optimum's. 0: none (every set made before it)
+    effort_floor: float = 0.0
 
     def __post_init__(self) -> None:
         if self.support not in ("foot", "thesis"):
@@ -95,6 +102,9 @@ class OptimalConfig:
         if self.search not in ("parabola", "pattern"):
             raise ValueError(f"optimal: search must be 'parabola' or 'pattern', got "
                              f"{self.search!r}")
+        if not (isinstance(self.effort_floor, (int, float)) and 0 <= self.effort_floor <= 0.1):
+            raise ValueError(f"optimal: effort_floor must be a number in [0, 0.1], got "
+                             f"{self.effort_floor!r}")
         if not 10 <= self.initial_steps <= 1000:
             raise ValueError(f"optimal: initial_steps must be in [10, 1000], got "
                              f"{self.initial_steps}")
@@ -110,7 +120,8 @@ class OptimalConfig:
 class OptimalSolution:
     """One optimal rise at the env's control steps: ``K + 1`` states and ``K`` torques.
 
-    ``predicted_return`` is the solver's objective: the env's return of these torques.
+    ``predicted_return`` is the env's return of these torques: the solver's objective, less
+    the effort floor's charge where there is one (:attr:`OptimalConfig.effort_floor`).
     """
 
     omega: float
@@ -621,6 +632,14 @@ class _Shooting:
         # cost too with charge_last_step)
         charged = reward if task.charge_last_step else reward[:, :-1]
         objective = -(ca.sum2(charged) + task.success_reward)
+        # the effort floor (O13): the effort weight omega lacks below it, charged on the same
+        # steps; :meth:`run` reports the task's return without it
+        extra = (ca.fmax(config.effort_floor - omega, 0.0)
+                 * ca.sum2(effort if task.charge_last_step else effort[:, :-1]))
+        self.floor_cost = (ca.Function("floor_cost", [w, p], [extra])
+                           if config.effort_floor > 0 else None)
+        if self.floor_cost is not None:
+            objective = objective + extra
 
         q_low = rules.q_low + config.range_margin
         q_high = rules.q_high - config.range_margin
@@ -734,9 +753,10 @@ class _Shooting:
         q, qd = qs[::FRAME_SKIP], qds[::FRAME_SKIP]
         controls = raw[self.n_q:].reshape(self.k, 4)
         status = str(stats["return_status"])
+        floor_cost = 0.0 if self.floor_cost is None else float(self.floor_cost(raw, params))
         return OptimalSolution(
             omega=omega, q=q, qd=qd, action=np.clip(controls[:, :3], -1.0, 1.0),
-            predicted_return=-float(out["f"]),
+            predicted_return=floor_cost - float(out["f"]),
             converged=status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"),
             status=status, iterations=int(stats["iter_count"]), solve_seconds=seconds, raw=raw,
             rough=rough and not warm)

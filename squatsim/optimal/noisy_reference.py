@@ -35,7 +35,7 @@ from squatsim.optimal.nlp import (
     load_solution,
     save_solution,
 )
-from squatsim.optimal.reference import _refuse_other_settings
+from squatsim.optimal.reference import _refuse_other_settings, with_solver_settings
 from squatsim.optimal.stochastic import (
     LIMITS,
     Z95,
@@ -255,7 +255,8 @@ def pick_noisy_reference(sources: list[str | Path], out: str | Path, log=print) 
     manifests = []
     for root in roots:
         try:
-            manifests.append(_with_limits(json.loads((root / "manifest.json").read_text())))
+            manifests.append(with_solver_settings(_with_limits(
+                json.loads((root / "manifest.json").read_text()))))
         except (OSError, ValueError) as err:
             raise ValueError(f"{root / 'manifest.json'}: not a noisy reference's manifest "
                              f"({err})") from None

@@ -191,14 +191,25 @@ def tradeoff_study(omegas: tuple[float, ...] = GRID, *,
             "task": task, "optimal": asdict(config)}
 
 
+#: solver settings added after sets were recorded, at the values those sets were made with: the
+#: pattern search before the parabola (docs/deviations.md O2), no effort floor before it (O13)
+_SOLVER_BEFORE = {"search": "pattern", "effort_floor": 0.0}
+
+
+def with_solver_settings(record: dict) -> dict:
+    """A record whose solver settings (``"optimal"``) name the ones added since it was made."""
+    if isinstance(record.get("optimal"), dict):
+        record = {**record, "optimal": {**_SOLVER_BEFORE, **record["optimal"]}}
+    return record
+
+
 def _refuse_other_settings(path: Path, recorded: dict, wanted: dict, keys: tuple[str, ...],
                            prefix: str = "") -> None:
     """``ValueError`` naming ``path`` and the first of ``keys`` whose recorded value is not the
-    one a resumed run would use: a folder is resumed only with the settings it was begun with.
-    A solver record without a ``search`` was made before the parabola search, by the pattern
-    search (docs/deviations.md O2)."""
-    if isinstance(recorded.get("optimal"), dict):
-        recorded = {**recorded, "optimal": {"search": "pattern", **recorded["optimal"]}}
+    one a resumed run would use: a folder is resumed only with the settings it was begun with
+    (solver settings added since it was made at the values it was made with,
+    :func:`with_solver_settings`)."""
+    recorded = with_solver_settings(recorded)
     for key in keys:
         if recorded.get(key) != wanted[key]:
             raise ValueError(f"{path}: field '{prefix}{key}' is {recorded.get(key)!r}, not "
