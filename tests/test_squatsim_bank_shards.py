@@ -53,7 +53,9 @@ def test_two_workers_split_the_draws_and_a_rerun_resumes(tmp_path):
     assert sorted(got) == list(range(9))
     by_shard = {s: {got[i]["pid"] for i in range(s, 9, 2)} for s in (0, 1)}
     assert all(len(p) == 1 for p in by_shard.values())  # each shard in one process
-    assert by_shard[0] != by_shard[1] and os.getpid() not in by_shard[0] | by_shard[1]
+    # worker processes, not the caller's; a pool may hand both shards to one worker when the first
+    # finishes before the second starts (seen in CI), so the two need not differ
+    assert os.getpid() not in by_shard[0] | by_shard[1]
     assert sorted(logged) == ["shard 0/2 finished", "shard 1/2 finished"]
     before = {i: (tmp_path / "solutions" / f"{i:05d}.json").stat().st_mtime_ns for i in got}
     solve_sharded(fake_bank, tmp_path, 9, workers=2, log=None, seed=3)
