@@ -385,3 +385,18 @@ def test_bad_kappa_choices_and_a_pick_with_solve_options_are_one_line_naming_the
         with pytest.raises(SystemExit):
             stochastic_cli([*bad, "--out", "unused"])
         assert says in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_the_back_off_iteration_settles_when_the_closed_loop_no_longer_changes():
+    """Two iterates on the same 64 seeded rollouts with the same success share and mean return
+    (to 0.1) are a fixed point, falls or none (omega 0's floored iterates: 62 of 64 stood up,
+    931.98 then 931.92); a changed share or a moved mean is not."""
+    from squatsim.optimal.stochastic import _settled
+
+    def it(success, mean):
+        return {"success_rate": success, "mean_return": mean}
+
+    assert _settled([it(62 / 64, 931.98), it(62 / 64, 931.92)])
+    assert _settled([it(1.0, 995.73), it(1.0, 995.73)])
+    assert not _settled([it(62 / 64, 931.98), it(63 / 64, 931.98)])
+    assert not _settled([it(62 / 64, 931.98), it(62 / 64, 932.2)])

@@ -252,10 +252,11 @@ def solve_stochastic(omega: float, *, body: BodyModel = REFERENCE_BODY,
 
 
 def _settled(history: list[dict]) -> bool:
-    """Whether the last two iterates stood up in every rollout with the same mean return (to
-    0.1): the back-off has reached its fixed point."""
+    """Whether the last two iterates stood up in the same share of the (same seeded) rollouts
+    with the same mean return (to 0.1): the closed loop, and so the spread the next back-off
+    is made from, has not changed: the back-off has reached its fixed point (docs O8)."""
     last, before = history[-1], history[-2]
-    return (last["success_rate"] == before["success_rate"] == 1.0
+    return (last["success_rate"] == before["success_rate"]
             and abs(last["mean_return"] - before["mean_return"]) < 0.1)
 
 
